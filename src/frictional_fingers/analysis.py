@@ -1,0 +1,92 @@
+"""Measurements on patterns: area, perimeter, Lambda, topology checks."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+def polygon_area(xy: np.ndarray) -> float:
+    """Signed shoelace area (mm^2) of a closed polygon xy[N, 2]; > 0 counter-clockwise."""
+    x, y = xy[:, 0], xy[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def polygon_perimeter(xy: np.ndarray, closed: bool = True) -> float:
+    """Length (mm) of the polyline xy[N, 2], closed by default."""
+    d = np.diff(np.vstack([xy, xy[:1]]) if closed else xy, axis=0)
+    return float(np.hypot(d[:, 0], d[:, 1]).sum())
+
+
+def characteristic_length(xy: np.ndarray) -> float:
+    """Lambda = A_air / C (mm) of a closed chain (paper Sec. V)."""
+    return abs(polygon_area(xy)) / polygon_perimeter(xy)
+
+
+@njit(cache=True)
+def _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
+    d1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    d2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+    d3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+    d4 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+    return (d1 * d2 < 0.0) and (d3 * d4 < 0.0)
+
+
+@njit(cache=True)
+def _count_crossings(x, y, cell, closed):
+    n = x.shape[0]
+    m = n if closed else n - 1
+    x0, y0 = x.min() - cell, y.min() - cell
+    nx = int((x.max() - x0) / cell) + 2
+    ny = int((y.max() - y0) / cell) + 2
+    # bucket every segment into each grid cell its bounding box touches
+    counts = np.zeros(nx * ny + 1, np.int64)
+    for s in range(m):
+        t = (s + 1) % n
+        i0 = int((min(x[s], x[t]) - x0) / cell)
+        i1 = int((max(x[s], x[t]) - x0) / cell)
+        j0 = int((min(y[s], y[t]) - y0) / cell)
+        j1 = int((max(y[s], y[t]) - y0) / cell)
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                counts[j * nx + i + 1] += 1
+    starts = np.cumsum(counts)
+    fill = starts[:-1].copy()
+    items = np.empty(starts[-1], np.int64)
+    for s in range(m):
+        t = (s + 1) % n
+        i0 = int((min(x[s], x[t]) - x0) / cell)
+        i1 = int((max(x[s], x[t]) - x0) / cell)
+        j0 = int((min(y[s], y[t]) - y0) / cell)
+        j1 = int((max(y[s], y[t]) - y0) / cell)
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                items[fill[j * nx + i]] = s
+                fill[j * nx + i] += 1
+    crossings = 0
+    for c in range(nx * ny):
+        for a in range(starts[c], starts[c + 1]):
+            for b in range(a + 1, starts[c + 1]):
+                s, u = items[a], items[b]
+                if s > u:
+                    s, u = u, s
+                if u == s + 1 or (closed and s == 0 and u == n - 1):
+                    continue  # neighbours share a node
+                s1, u1 = (s + 1) % n, (u + 1) % n
+                if _segments_cross(x[s], y[s], x[s1], y[s1], x[u], y[u], x[u1], y[u1]):
+                    crossings += 1
+    return crossings
+
+
+def self_crossings(xy: np.ndarray, closed: bool = True) -> int:
+    """Number of proper crossings between non-adjacent segments of a chain.
+
+    Segments are bucketed on a grid of the mean segment length, so the check
+    is O(N) for a chain of N nodes. A pair sharing several buckets is counted
+    once per shared bucket; use ``== 0`` as the test.
+    """
+    xy = np.asarray(xy, dtype=float)
+    if len(xy) < 4:
+        return 0
+    cell = max(polygon_perimeter(xy, closed) / len(xy), 1e-12) * 2.0
+    return int(_count_crossings(xy[:, 0].copy(), xy[:, 1].copy(), cell, closed))

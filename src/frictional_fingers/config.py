@@ -1,0 +1,271 @@
+"""Run configuration: frozen, validated, with the paper's values as defaults.
+
+Lengths in mm, areas in mm^2, times in s. ``None`` for a derived length means
+"the paper's rule": grid spacing 2/3 of the node spacing, move 0.1 of it, and
+the link range L_max the theoretical finger half-width Lambda(phi).
+
+A config round-trips through TOML (:meth:`Config.to_toml`,
+:meth:`Config.from_toml`); invalid values raise :class:`ConfigError` with a
+message naming the key and the allowed range.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from typing import Any, Literal
+
+import numpy as np
+import tomli_w
+from annotated_types import Ge, Gt, Le, Lt
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from . import theory
+
+
+class ConfigError(ValueError):
+    """An invalid configuration value; the message names the key and the range."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
+
+
+class Domain(_Section):
+    """The cell seen from above."""
+
+    width_mm: float = Field(100.0, gt=0, description="domain size along x, mm")
+    height_mm: float = Field(100.0, gt=0, description="domain size along y, mm")
+    geometry: Literal["radial"] = Field("radial", description="initial interface")
+    initial_radius_mm: float = Field(2.0, gt=0, description="radius of the initial air disc, mm")
+    initial_beads: Literal["front", "removed"] = Field(
+        "front", description="beads of the initial air disc: pushed into a front, or removed"
+    )
+
+
+class Model(_Section):
+    """The threshold law p = A kappa + sigma(L) - G (x . e)."""
+
+    a_mm2: float = Field(theory.PAPER_A_MM2, gt=0, description="A = xi gamma / sigma_xi, mm^2")
+    yield_law: Literal["linear", "janssen"] = Field("linear", description="sigma(L)")
+    janssen_length_mm: float = Field(5.0, gt=0, description="Janssen length l, mm")
+    gradient: float = Field(0.0, ge=0, description="reduced hydrostatic gradient G (tilted cell)")
+    uphill_deg: float = Field(90.0, ge=-360, le=360, description="direction e of the gradient, deg")
+
+
+class Numerics(_Section):
+    """Discretisation of the scheme (SPEC sections 3-4)."""
+
+    node_spacing_mm: float = Field(0.4, gt=0, description="ideal node spacing delta, mm")
+    grid_spacing_mm: float | None = Field(None, gt=0, description="bead grid spacing (2/3 delta)")
+    move_mm: float | None = Field(None, gt=0, description="centre displacement (0.1 delta)")
+    stretch_length: Literal["move", "spacing"] = Field(
+        "move", description="length in Eq. 7's stretch 1 + kappa_bar * length"
+    )
+    segment_nodes: int = Field(7, ge=3, le=15, description="moving nodes per step (odd)")
+    curvature_neighbours: int = Field(4, ge=2, le=10, description="spline neighbours per side")
+    sector_deg: float = Field(90.0, gt=0, le=360, description="opening of the link sector, deg")
+    max_thickness_mm: float | None = Field(None, gt=0, description="link range L_max (Lambda)")
+    thickness_noise: float = Field(
+        1.0, ge=0, description="amplitude of the L noise, in grid spacings"
+    )
+    thickness_noise_mode: Literal["per_node", "per_move", "per_evaluation"] = Field(
+        "per_move", description="when the L noise is drawn"
+    )
+
+    @model_validator(mode="after")
+    def _odd_segment(self) -> Numerics:
+        if self.segment_nodes % 2 == 0:
+            raise ValueError(
+                f"numerics.segment_nodes = {self.segment_nodes}: must be odd, 3 to 15"
+            )
+        return self
+
+    @property
+    def grid_mm(self) -> float:
+        return self.grid_spacing_mm or 2.0 / 3.0 * self.node_spacing_mm
+
+    @property
+    def move(self) -> float:
+        return self.move_mm or 0.1 * self.node_spacing_mm
+
+
+class Noise(_Section):
+    """Correlated perturbation of the initial bead field (SPEC section 5)."""
+
+    amplitude: float = Field(0.05, ge=0, lt=1, description="bound of the perturbation")
+    correlation_cells: int = Field(50, ge=1, description="coarse-lattice spacing, cells")
+    mode: Literal["absolute", "relative"] = Field(
+        "absolute", description="f = phi + n (absolute) or phi (1 + n) (relative)"
+    )
+
+
+class Flow(_Section):
+    """Cell gap and driving, for physical time t = h (A_air - A_0) / q."""
+
+    gap_mm: float = Field(0.5, gt=0, description="plate gap h, mm")
+    flux_mm3_per_s: float = Field(20.0 / 60.0, gt=0, description="air flux q, mm^3/s")
+
+
+class Limits(_Section):
+    """User stop conditions (0 or absent: no limit)."""
+
+    max_steps: int | None = Field(None, ge=0, description="stop after this many steps")
+    max_air_area_mm2: float | None = Field(None, gt=0, description="stop at this air area")
+    max_time_s: float | None = Field(None, gt=0, description="stop at this physical time")
+
+
+class Config(_Section):
+    """Everything that fixes a run; with the seed it fixes it bit for bit."""
+
+    phi: float = Field(0.3, gt=0, lt=1, description="normalised filling fraction")
+    seed: int = Field(0, ge=0, description="random seed")
+    name: str | None = Field(None, description="run name (default: derived from phi and seed)")
+    domain: Domain = Domain()
+    model: Model = Model()
+    numerics: Numerics = Numerics()
+    noise: Noise = Noise()
+    flow: Flow = Flow()
+    limits: Limits = Limits()
+
+    @model_validator(mode="after")
+    def _fits(self) -> Config:
+        d = self.domain
+        need = 2.0 * (d.initial_radius_mm + 4.0 * self.numerics.grid_mm)
+        for key, size in (("width_mm", d.width_mm), ("height_mm", d.height_mm)):
+            if size < need:
+                raise ValueError(
+                    f"domain.{key} = {size:g}: too small for the initial air disc; "
+                    f"must be >= {need:g} mm (2 x (initial_radius_mm + 4 grid cells))"
+                )
+        n = 2 * np.pi * d.initial_radius_mm / self.numerics.node_spacing_mm
+        if n < 2 * (self.numerics.segment_nodes // 2 + 2) + 4 * 1 + 1:
+            raise ValueError(
+                f"domain.initial_radius_mm = {d.initial_radius_mm:g}: the initial chain has "
+                f"{n:.0f} nodes, too few for a segment of {self.numerics.segment_nodes}; "
+                "use a larger radius or a smaller node spacing"
+            )
+        return self
+
+    # -- derived values --------------------------------------------------
+    @property
+    def run_name(self) -> str:
+        return self.name or f"radial-phi{self.phi:g}-seed{self.seed}"
+
+    @property
+    def max_thickness(self) -> float:
+        """L_max, mm: the configured value or Lambda(phi)."""
+        return self.numerics.max_thickness_mm or float(
+            theory.characteristic_length(self.phi, self.model.a_mm2)
+        )
+
+    # -- construction and I/O ---------------------------------------------
+    @classmethod
+    def build(cls, data: dict[str, Any] | None = None, **overrides: Any) -> Config:
+        """Validated config from nested ``data`` and dotted-key ``overrides``.
+
+        ``Config.build(phi=0.2, **{"noise.amplitude": 0.02})``; raises ConfigError.
+        """
+        merged = _nested(dict(data or {}))
+        for key, value in overrides.items():
+            _set_dotted(merged, key, value)
+        try:
+            return cls.model_validate(merged)
+        except ValidationError as err:
+            raise ConfigError(_describe(err)) from None
+
+    def replace(self, **overrides: Any) -> Config:
+        """A copy with dotted-key overrides, validated."""
+        return Config.build(self.to_dict(), **overrides)
+
+    def to_dict(self) -> dict[str, Any]:
+        return self.model_dump(mode="json")
+
+    def to_toml(self) -> str:
+        return tomli_w.dumps(_drop_none(self.to_dict()))
+
+    @classmethod
+    def from_toml(cls, text: str, **overrides: Any) -> Config:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"config file is not valid TOML: {err}") from None
+        return cls.build(data, **overrides)
+
+
+
+def _nested(data: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            out[key] = _nested(value)
+        else:
+            _set_dotted(out, key, value)
+    return out
+
+
+def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    parts = key.split(".")
+    node = data
+    for part in parts[:-1]:
+        nxt = node.setdefault(part, {})
+        if not isinstance(nxt, dict):
+            raise ConfigError(f"{key}: '{part}' is a value, not a section")
+        node = nxt
+    node[parts[-1]] = value
+
+
+def _drop_none(data: dict[str, Any]) -> dict[str, Any]:
+    return {
+        k: _drop_none(v) if isinstance(v, dict) else v for k, v in data.items() if v is not None
+    }
+
+
+def _field_info(loc: tuple):
+    model: Any = Config
+    info = None
+    for part in loc:
+        fields = getattr(model, "model_fields", None)
+        if not fields or part not in fields:
+            return None
+        info = fields[part]
+        model = info.annotation
+    return info
+
+
+def _allowed(info) -> str:
+    if info is None:
+        return ""
+    bounds = []
+    for m in info.metadata:
+        if isinstance(m, Gt):
+            bounds.append(f"> {m.gt:g}")
+        elif isinstance(m, Ge):
+            bounds.append(f">= {m.ge:g}")
+        elif isinstance(m, Lt):
+            bounds.append(f"< {m.lt:g}")
+        elif isinstance(m, Le):
+            bounds.append(f"<= {m.le:g}")
+    return " and ".join(bounds)
+
+
+def _describe(err: ValidationError) -> str:
+    """One line per problem: 'key = value: what is wrong (allowed: range)'."""
+    lines = []
+    for e in err.errors():
+        loc = tuple(p for p in e["loc"] if isinstance(p, str))
+        key = ".".join(loc) or "config"
+        if e["type"] == "extra_forbidden":
+            lines.append(f"{key}: unknown key")
+            continue
+        if e["type"] == "value_error":
+            lines.append(str(e["ctx"]["error"]))
+            continue
+        allowed = _allowed(_field_info(loc))
+        ctx = e.get("ctx", {})
+        if "expected" in ctx:
+            allowed = f"one of {ctx['expected']}"
+        msg = f"{key} = {e['input']!r}: {e['msg'].lower()}"
+        if allowed:
+            msg += f" (allowed: {allowed})"
+        lines.append(msg)
+    return "; ".join(lines)

@@ -1,0 +1,305 @@
+"""The bead field: concentration, air fraction, correlated noise, link search.
+
+The domain [0, W] x [0, H] (mm) is covered by square cells of side ``dg``;
+cell (j, i) (row j along y, column i along x) has its centre at
+((i + 1/2) dg, (j + 1/2) dg). Each cell holds
+
+* ``conc[j, i]``: the bead concentration of the cell's liquid part, in units of
+  full packing (the SPEC's f: phi in the sediment, 1 in the compact front);
+* ``air[j, i]``: the fraction of the cell's area covered by the air, computed
+  exactly from the chain polygon;
+* ``airmask[j, i]``: 1 once at least half of the cell is air. Such cells are
+  "inside the air": never candidates for a link. The mask only grows.
+
+The bead mass of a cell (mm^2 of compact beads) is conc * (1 - air) * dg^2.
+When the air sweeps part of a cell, ``air`` grows and the beads of that part,
+conc * d(air) * dg^2, are moved; ``conc`` itself is unchanged. So beads are
+only ever moved, never created or destroyed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from scipy.interpolate import RectBivariateSpline
+
+FULL = 1.0 - 1e-9  # a cell with conc >= FULL is compact: not a link
+AIR_MASK_FRACTION = 0.5  # a cell becomes "inside the air" at this air fraction
+
+
+def correlated_noise(
+    shape: tuple[int, int], spacing_cells: int, amplitude: float, rng: np.random.Generator
+) -> np.ndarray:
+    """Noise in [-amplitude, amplitude] correlated over ``spacing_cells`` cells.
+
+    Independent uniform values on a coarse lattice of spacing ``spacing_cells``
+    are interpolated bicubically to every cell (SPEC section 5); the bicubic
+    overshoot is clipped so the bound holds.
+    """
+    ny, nx = shape
+    cy = ny // spacing_cells + 2
+    cx = nx // spacing_cells + 2
+    coarse = rng.uniform(-amplitude, amplitude, size=(cy, cx))
+    if amplitude == 0.0:
+        return np.zeros(shape)
+    ky, kx = min(3, cy - 1), min(3, cx - 1)
+    ys = np.arange(cy) * float(spacing_cells)
+    xs = np.arange(cx) * float(spacing_cells)
+    spl = RectBivariateSpline(ys, xs, coarse, kx=ky, ky=kx, s=0)
+    fine = spl(np.arange(ny) + 0.5, np.arange(nx) + 0.5)
+    return np.clip(fine, -amplitude, amplitude)
+
+
+def sorted_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cell offsets (di, dj) within ``radius_cells`` sorted by centre distance.
+
+    Returns ``(offsets int64[K, 2], distance float64[K])`` in cells, ties broken
+    by (dj, di) so that the order, and hence every run, is deterministic.
+    """
+    r = int(np.ceil(radius_cells))
+    dj, di = np.mgrid[-r : r + 1, -r : r + 1]
+    d = np.hypot(di, dj).ravel()
+    keep = d <= radius_cells
+    order = np.lexsort((di.ravel()[keep], dj.ravel()[keep], d[keep]))
+    offsets = np.stack([di.ravel()[keep][order], dj.ravel()[keep][order]], axis=1)
+    return offsets.astype(np.int64), d[keep][order].astype(np.float64)
+
+
+# --------------------------------------------------------------------------
+# exact area of a triangle inside a cell (Sutherland-Hodgman clipping)
+
+
+@njit(cache=True)
+def _clip(px, py, n, axis, bound, keep_greater, qx, qy):
+    """Clip polygon (px, py)[:n] against x or y = bound; result in (qx, qy)."""
+    m = 0
+    for k in range(n):
+        ax, ay = px[k], py[k]
+        bx, by = px[(k + 1) % n], py[(k + 1) % n]
+        va = ax if axis == 0 else ay
+        vb = bx if axis == 0 else by
+        ina = va >= bound if keep_greater else va <= bound
+        inb = vb >= bound if keep_greater else vb <= bound
+        if ina:
+            qx[m] = ax
+            qy[m] = ay
+            m += 1
+        if ina != inb:
+            f = (bound - va) / (vb - va)
+            qx[m] = ax + f * (bx - ax)
+            qy[m] = ay + f * (by - ay)
+            m += 1
+    return m
+
+
+@njit(cache=True)
+def clipped_area(x0, y0, x1, y1, x2, y2, bx0, by0, bx1, by1, wx, wy, vx, vy):
+    """Signed area of triangle (x0..y2) inside the box [bx0, bx1] x [by0, by1].
+
+    Positive for a counter-clockwise triangle. wx, wy, vx, vy: scratch (>= 8).
+    """
+    wx[0], wy[0], wx[1], wy[1], wx[2], wy[2] = x0, y0, x1, y1, x2, y2
+    n = _clip(wx, wy, 3, 0, bx0, True, vx, vy)
+    n = _clip(vx, vy, n, 0, bx1, False, wx, wy)
+    n = _clip(wx, wy, n, 1, by0, True, vx, vy)
+    n = _clip(vx, vy, n, 1, by1, False, wx, wy)
+    area = 0.0
+    for k in range(n):
+        kk = (k + 1) % n
+        area += wx[k] * wy[kk] - wx[kk] * wy[k]
+    return 0.5 * area
+
+
+@njit(cache=True)
+def rasterize_triangle(x0, y0, x1, y1, x2, y2, dg, nx, ny, cells, dareas, count, scratch):
+    """Add the signed area fraction of a triangle in every cell it touches.
+
+    ``cells[:count]`` (flat index j * nx + i) and ``dareas[:count]`` (fraction
+    of a cell's area) form a small sparse accumulator; returns the new count.
+    Parts outside the grid are ignored.
+    """
+    lo_i = max(int(np.floor(min(x0, x1, x2) / dg)), 0)
+    hi_i = min(int(np.floor(max(x0, x1, x2) / dg)), nx - 1)
+    lo_j = max(int(np.floor(min(y0, y1, y2) / dg)), 0)
+    hi_j = min(int(np.floor(max(y0, y1, y2) / dg)), ny - 1)
+    inv = 1.0 / (dg * dg)
+    for j in range(lo_j, hi_j + 1):
+        for i in range(lo_i, hi_i + 1):
+            a = clipped_area(
+                x0, y0, x1, y1, x2, y2, i * dg, j * dg, (i + 1) * dg, (j + 1) * dg,
+                scratch[0], scratch[1], scratch[2], scratch[3],
+            )
+            if a == 0.0:
+                continue
+            flat = j * nx + i
+            k = 0
+            while k < count and cells[k] != flat:
+                k += 1
+            if k == count:
+                if count == cells.shape[0]:
+                    raise ValueError("rasterize_triangle: accumulator full")
+                cells[k] = flat
+                dareas[k] = 0.0
+                count += 1
+            dareas[k] += a * inv
+    return count
+
+
+@njit(cache=True)
+def _coverage_line(acc, x0, y0, x1, y1):
+    """Accumulate the signed coverage of one edge (cell units) into acc[ny, nx + 2].
+
+    The accumulation-buffer scheme of font rasterizers (font-rs): after a
+    running sum along each row, acc holds the exact signed area of the
+    polygon in each cell.
+    """
+    if y0 == y1:
+        return
+    direction = 1.0
+    if y0 > y1:
+        direction = -1.0
+        x0, y0, x1, y1 = x1, y1, x0, y0
+    dxdy = (x1 - x0) / (y1 - y0)
+    x = x0
+    ny = acc.shape[0]
+    for row in range(max(int(np.floor(y0)), 0), min(int(np.ceil(y1)), ny)):
+        dy = min(row + 1.0, y1) - max(float(row), y0)
+        xnext = x + dxdy * dy
+        d = dy * direction
+        lo, hi = (x, xnext) if x < xnext else (xnext, x)
+        lo_floor = np.floor(lo)
+        i0 = int(lo_floor)
+        i1 = int(np.ceil(hi))
+        if i1 <= i0 + 1:
+            xmf = 0.5 * (x + xnext) - lo_floor
+            acc[row, i0] += d - d * xmf
+            acc[row, i0 + 1] += d * xmf
+        else:
+            inv = 1.0 / (hi - lo)
+            f0 = lo - lo_floor
+            a0 = 0.5 * inv * (1.0 - f0) * (1.0 - f0)
+            f1 = hi - i1 + 1.0
+            am = 0.5 * inv * f1 * f1
+            acc[row, i0] += d * a0
+            if i1 == i0 + 2:
+                acc[row, i0 + 1] += d * (1.0 - a0 - am)
+            else:
+                a1 = inv * (1.5 - f0)
+                acc[row, i0 + 1] += d * (a1 - a0)
+                for xi in range(i0 + 2, i1 - 1):
+                    acc[row, xi] += d * inv
+                a2 = a1 + (i1 - i0 - 3) * inv
+                acc[row, i1 - 1] += d * (1.0 - a2 - am)
+            acc[row, i1] += d * am
+        x = xnext
+
+
+@njit(cache=True)
+def rasterize_polygon(xs, ys, dg, air):
+    """Add the exact area fraction of a closed polygon (mm) to ``air[ny, nx]``.
+
+    The polygon must lie inside the grid. Cost: the cells its edges cross
+    plus one pass over the rows it spans.
+    """
+    ny, nx = air.shape
+    acc = np.zeros((ny, nx + 2))
+    n = xs.shape[0]
+    for k in range(n):
+        kk = (k + 1) % n
+        _coverage_line(acc, xs[k] / dg, ys[k] / dg, xs[kk] / dg, ys[kk] / dg)
+    for j in range(ny):
+        run = 0.0
+        for i in range(nx):
+            run += acc[j, i]
+            air[j, i] += min(abs(run), 1.0)
+
+
+# --------------------------------------------------------------------------
+# link search
+
+
+@njit(cache=True)
+def find_link(px, py, nrx, nry, conc, airmask, dg, offsets, offdist, lmax, cos_half):
+    """Nearest candidate cell with conc < 1 seen from a node (SPEC section 3).
+
+    Candidates: cell centres within ``lmax`` (mm) of the node (px, py), inside
+    the sector of half-angle acos(cos_half) around the unit normal (nrx, nry),
+    inside the grid and not inside the air. ``offsets``/``offdist`` are the
+    cell offsets sorted by centre distance (in cells), so the scan stops as
+    soon as no further cell can be nearer. Ties go to the smaller flat index.
+    Returns ``(flat index, distance mm)``, or ``(-1, inf)`` if there is none.
+    """
+    ny, nx = conc.shape
+    ci = int(np.floor(px / dg))
+    cj = int(np.floor(py / dg))
+    # distance from the node to the centre of its own cell bounds the error of
+    # the centre-to-centre distances in offdist
+    slack = np.hypot(px - (ci + 0.5) * dg, py - (cj + 0.5) * dg)
+    best = np.inf
+    best_cell = -1
+    for k in range(offsets.shape[0]):
+        lower = offdist[k] * dg - slack
+        if lower > best or lower > lmax:
+            break
+        i = ci + offsets[k, 0]
+        j = cj + offsets[k, 1]
+        if i < 0 or j < 0 or i >= nx or j >= ny:
+            continue
+        if airmask[j, i] or conc[j, i] >= FULL:
+            continue
+        vx = (i + 0.5) * dg - px
+        vy = (j + 0.5) * dg - py
+        d = np.hypot(vx, vy)
+        if d > lmax or vx * nrx + vy * nry < d * cos_half:
+            continue
+        flat = j * nx + i
+        if d < best or (d == best and flat < best_cell):
+            best = d
+            best_cell = flat
+    return best_cell, best
+
+
+@njit(cache=True)
+def find_any_cell(px, py, conc, airmask, dg):
+    """Nearest non-full cell outside the air in any direction and at any range.
+
+    The last resort of a deposit whose nodes have no link left, so that beads
+    are never lost. Returns the flat index, or -1 if the grid is full.
+    """
+    ny, nx = conc.shape
+    ci = min(max(int(np.floor(px / dg)), 0), nx - 1)
+    cj = min(max(int(np.floor(py / dg)), 0), ny - 1)
+    best = np.inf
+    best_cell = -1
+    for r in range(max(nx, ny)):
+        if best < (r - 1) * dg:
+            break
+        for j in range(cj - r, cj + r + 1):
+            if j < 0 or j >= ny:
+                continue
+            step = 1 if (j == cj - r or j == cj + r) else 2 * r
+            for i in range(ci - r, ci + r + 1, max(step, 1)):
+                if i < 0 or i >= nx or airmask[j, i] or conc[j, i] >= FULL:
+                    continue
+                d = np.hypot((i + 0.5) * dg - px, (j + 0.5) * dg - py)
+                if d < best:
+                    best = d
+                    best_cell = j * nx + i
+    return best_cell
+
+
+@njit(cache=True)
+def add_beads(conc, air, flat, mass):
+    """Put up to ``mass`` (cell-area units) into cell ``flat``; return the rest."""
+    free = 1.0 - air.flat[flat]
+    cap = (1.0 - conc.flat[flat]) * free
+    if mass >= cap:
+        conc.flat[flat] = 1.0
+        return mass - cap
+    conc.flat[flat] += mass / free
+    return 0.0
+
+
+def bead_mass(conc: np.ndarray, air: np.ndarray, dg: float) -> float:
+    """Total bead mass (mm^2 of compact packing) of the field."""
+    return float(np.sum(conc * (1.0 - air)) * dg * dg)

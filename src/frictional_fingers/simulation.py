@@ -1,0 +1,343 @@
+"""The Simulation object: the state of a run, stepped and inspected from Python.
+
+    sim = Simulation(Config.build(phi=0.3, seed=0))
+    while sim.proceed:
+        sim.step(1000)
+    print(sim.lambda_mm, sim.stop_reason)
+
+or in one call, ``result = simulate(config)``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from . import __version__, chain, stepper, theory
+from .analysis import polygon_area, polygon_perimeter, self_crossings
+from .chain import KEY, MOBILE, NEXT, PREV, STAGNANT, STATE, X, Y
+from .config import Config
+from .field import bead_mass, correlated_noise, rasterize_polygon, sorted_offsets
+from .laws import LAWS
+from .rng import new_state
+
+S = stepper  # slot names live in the stepper module
+
+
+class Simulation:
+    """State of one run: chain, bead field, queue, random state, counters."""
+
+    def __init__(self, config: Config):
+        self.config = config
+        seeds = np.random.SeedSequence(config.seed).spawn(2)
+        num = config.numerics
+        dg = num.grid_mm
+        self.grid_mm = dg
+        nx = int(round(config.domain.width_mm / dg))
+        ny = int(round(config.domain.height_mm / dg))
+        conc = self._initial_field((ny, nx), np.random.default_rng(seeds[0]))
+        air = np.zeros((ny, nx))
+        xy = self._initial_chain()
+        rasterize_polygon(xy[:, 0].copy(), xy[:, 1].copy(), dg, air)
+        airmask = (air >= 0.5).astype(np.uint8)
+        displaced = float(np.sum(conc * air))  # cell-area units
+        if config.domain.initial_beads == "removed":
+            displaced = 0.0
+        self.mass_initial = bead_mass(conc, air, dg) + displaced * dg * dg
+        air_initial = polygon_area(xy)
+        capacity = max(4096, 4 * len(xy))
+        nf, ni, heap, free = chain.allocate(capacity)
+        n = len(xy)
+        ids = free[capacity - n :][::-1].copy()
+        free_count = capacity - n
+        for k, node in enumerate(ids):
+            nf[node, X], nf[node, Y] = xy[k]
+            ni[node, PREV] = ids[k - 1]
+            ni[node, NEXT] = ids[(k + 1) % n]
+            ni[node, STATE] = MOBILE
+        cnt = np.zeros(S.N_CNT, np.int64)
+        cnt[S.C_HEAD] = ids[0]
+        cnt[S.C_NODES] = n
+        cnt[S.C_FREE] = free_count
+        acc = np.zeros(S.N_ACC)
+        acc[S.A_AREA] = air_initial
+        acc[S.A_PERIM] = polygon_perimeter(xy)
+        self.air_initial_mm2 = air_initial
+        offsets, offdist = sorted_offsets(config.max_thickness / dg + 1.0)
+        self.rng_state = new_state(seeds[1])
+        self._st = (nf, ni, heap, free, cnt, acc, conc, air, airmask, offsets, offdist,
+                    self._float_params(), self._int_params(), self.rng_state)
+        lnoise = num.thickness_noise * dg
+        if num.thickness_noise_mode != "per_evaluation":
+            for node in ids:
+                nf[node, chain.NOISE] = lnoise * (2.0 * _uniform(self.rng_state) - 1.0)
+        stepper.initialize(self._st, ids, np.full(n, displaced / n))
+        self.wall_s = 0.0
+        self._code = stepper.RUNNING
+
+    # -- set-up ------------------------------------------------------------
+    def _centre(self) -> tuple[float, float]:
+        d = self.config.domain
+        return d.width_mm / 2.0, d.height_mm / 2.0
+
+    def _initial_field(self, shape, rng) -> np.ndarray:
+        noise_cfg = self.config.noise
+        noise = correlated_noise(shape, noise_cfg.correlation_cells, noise_cfg.amplitude, rng)
+        phi = self.config.phi
+        conc = phi + noise if noise_cfg.mode == "absolute" else phi * (1.0 + noise)
+        return np.clip(conc, 0.0, np.nextafter(1.0, 0.0))
+
+    def _initial_chain(self) -> np.ndarray:
+        """A counter-clockwise circle of nodes at the domain centre."""
+        r = self.config.domain.initial_radius_mm
+        n = int(round(2 * np.pi * r / self.config.numerics.node_spacing_mm))
+        theta = 2 * np.pi * np.arange(n) / n
+        cx, cy = self._centre()
+        return np.stack([cx + r * np.cos(theta), cy + r * np.sin(theta)], axis=1)
+
+    def _float_params(self) -> np.ndarray:
+        c = self.config
+        num = c.numerics
+        p = np.zeros(S.N_PRM)
+        p[S.P_SPACING] = num.node_spacing_mm
+        p[S.P_GRID] = num.grid_mm
+        p[S.P_MOVE] = num.move
+        p[S.P_STRETCH] = num.move if num.stretch_length == "move" else num.node_spacing_mm
+        p[S.P_A] = c.model.a_mm2
+        p[S.P_LMAX] = c.max_thickness
+        p[S.P_COS_HALF] = np.cos(np.radians(num.sector_deg) / 2.0)
+        p[S.P_LNOISE] = num.thickness_noise * num.grid_mm
+        p[S.P_WIDTH] = c.domain.width_mm
+        p[S.P_HEIGHT] = c.domain.height_mm
+        p[S.P_MARGIN] = num.grid_mm
+        p[S.P_JANSSEN] = c.model.janssen_length_mm
+        p[S.P_GRADIENT] = c.model.gradient
+        p[S.P_EX] = np.cos(np.radians(c.model.uphill_deg))
+        p[S.P_EY] = np.sin(np.radians(c.model.uphill_deg))
+        return p
+
+    def _int_params(self) -> np.ndarray:
+        num = self.config.numerics
+        p = np.zeros(S.N_IPRM, np.int64)
+        p[S.I_HALF] = num.segment_nodes // 2
+        p[S.I_CURVE] = num.curvature_neighbours
+        p[S.I_LAW] = LAWS[self.config.model.yield_law]
+        p[S.I_NOISE_MODE] = stepper.NOISE_MODES[num.thickness_noise_mode]
+        p[S.I_MAX_NEW] = 4 * num.segment_nodes
+        return p
+
+    # -- stepping ----------------------------------------------------------
+    @property
+    def proceed(self) -> bool:
+        """False once a stop condition (including the config's limits) is met."""
+        return self.stop_reason == "running"
+
+    def step(self, n: int = 1) -> str:
+        """Advance up to ``n`` steps, never past the config's limits.
+
+        Returns the stop reason ("running" if none was met).
+        """
+        if not self.proceed:
+            return self.stop_reason
+        limits = self.config.limits
+        target = self.steps + n
+        if limits.max_steps is not None:
+            target = min(target, limits.max_steps)
+        t0 = time.perf_counter()
+        while True:
+            code = stepper.run_steps(self._st, target, self._area_limit())
+            if code != stepper.NEED_GROW:
+                break
+            self._grow()
+        self.wall_s += time.perf_counter() - t0
+        if code == stepper.STOP_MAX_STEPS and self.steps < (limits.max_steps or np.inf):
+            code = stepper.RUNNING  # only this call's n was reached
+        self._code = code
+        return self.stop_reason
+
+    def run(self, chunk: int = 20000, callback: Callable[[Simulation], Any] | None = None) -> str:
+        """Step until a stop condition; ``callback(sim)`` after every chunk."""
+        while self.proceed:
+            self.step(chunk)
+            if callback is not None:
+                callback(self)
+        return self.stop_reason
+
+    def _area_limit(self) -> float:
+        lim = self.config.limits
+        bounds = []
+        if lim.max_air_area_mm2 is not None:
+            bounds.append(lim.max_air_area_mm2)
+        if lim.max_time_s is not None:
+            flow = self.config.flow
+            bounds.append(self.air_initial_mm2 + lim.max_time_s * flow.flux_mm3_per_s / flow.gap_mm)
+        return min(bounds) if bounds else 0.0
+
+    def _grow(self) -> None:
+        nf, ni, heap, free, cnt = self._st[:5]
+        nf, ni, heap, free, n_free = chain.grow(nf, ni, heap, free, cnt[S.C_FREE], 2 * nf.shape[0])
+        cnt[S.C_FREE] = n_free
+        self._st = (nf, ni, heap, free) + self._st[4:]
+
+    # -- inspection --------------------------------------------------------
+    @property
+    def stop_reason(self) -> str:
+        code = self._code
+        if code == stepper.STOP_MAX_AREA and self.config.limits.max_time_s is not None:
+            return "max_time" if self._area_limit() < (
+                self.config.limits.max_air_area_mm2 or np.inf) else "max_air_area"
+        return stepper.STOP_NAMES[code]
+
+    @property
+    def steps(self) -> int:
+        return int(self._st[4][S.C_STEP])
+
+    @property
+    def node_ids(self) -> np.ndarray:
+        """Node ids in chain order (counter-clockwise)."""
+        return chain.chain_order(self._st[1], int(self._st[4][S.C_HEAD]))
+
+    @property
+    def chain_xy(self) -> np.ndarray:
+        """Node coordinates in chain order, shape (N, 2), mm."""
+        return self._st[0][self.node_ids][:, [X, Y]].copy()
+
+    @property
+    def node_state(self) -> np.ndarray:
+        """Per node in chain order: 1 mobile, 2 stagnant."""
+        return self._st[1][self.node_ids, STATE].copy()
+
+    @property
+    def thresholds(self) -> np.ndarray:
+        """Stored queue keys (lower bounds of the thresholds, mm) in chain order."""
+        return self._st[0][self.node_ids, KEY].copy()
+
+    @property
+    def concentration(self) -> np.ndarray:
+        """Bead concentration f[j, i] of each cell's liquid part (row j along y)."""
+        return self._st[6]
+
+    @property
+    def air_fraction(self) -> np.ndarray:
+        """Fraction of each cell covered by air."""
+        return self._st[7]
+
+    @property
+    def air_mask(self) -> np.ndarray:
+        """True for cells inside the air (at least half covered)."""
+        return self._st[8].astype(bool)
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self._st[4][S.C_NODES])
+
+    @property
+    def n_stagnant(self) -> int:
+        return int(np.count_nonzero(self.node_state == STAGNANT))
+
+    @property
+    def air_area_mm2(self) -> float:
+        return float(self._st[5][S.A_AREA])
+
+    @property
+    def perimeter_mm(self) -> float:
+        return float(self._st[5][S.A_PERIM])
+
+    @property
+    def lambda_mm(self) -> float:
+        """Characteristic length A_air / C, mm."""
+        return self.air_area_mm2 / self.perimeter_mm
+
+    @property
+    def p_min(self) -> float:
+        """Threshold of the last moved node (the pressure signal), mm."""
+        return float(self._st[5][S.A_PMIN])
+
+    @property
+    def time_s(self) -> float:
+        """Physical time h (A_air - A_0) / q, s."""
+        flow = self.config.flow
+        return flow.gap_mm * (self.air_area_mm2 - self.air_initial_mm2) / flow.flux_mm3_per_s
+
+    @property
+    def mass_mm2(self) -> float:
+        """Total bead mass of the field, mm^2 of compact packing."""
+        return bead_mass(self.concentration, self.air_fraction, self.grid_mm)
+
+    @property
+    def mass_in_air_mm2(self) -> float:
+        """Bead mass left in cells inside the air (partly covered cells), mm^2."""
+        m = self.air_mask
+        return bead_mass(self.concentration[m], self.air_fraction[m], self.grid_mm)
+
+    def summary(self) -> dict[str, Any]:
+        """The run's figures, as written to summary.json."""
+        cfg = self.config
+        xy = self.chain_xy
+        area = polygon_area(xy)
+        perimeter = polygon_perimeter(xy)
+        mass = self.mass_mm2
+        cnt = self._st[4]
+        return {
+            "name": cfg.run_name,
+            "phi": cfg.phi,
+            "seed": cfg.seed,
+            "width_mm": cfg.domain.width_mm,
+            "height_mm": cfg.domain.height_mm,
+            "geometry": cfg.domain.geometry,
+            "steps": self.steps,
+            "nodes": self.n_nodes,
+            "stagnant_nodes": self.n_stagnant,
+            "air_area_mm2": area,
+            "perimeter_mm": perimeter,
+            "lambda_mm": area / perimeter,
+            "lambda_theory_mm": float(theory.characteristic_length(cfg.phi, cfg.model.a_mm2)),
+            "time_s": self.time_s,
+            "mass_initial": self.mass_initial,
+            "mass_final": mass,
+            "mass_relative_drift": abs(mass - self.mass_initial) / self.mass_initial,
+            "mass_in_air": self.mass_in_air_mm2,
+            "self_crossings": self_crossings(xy),
+            "fallback_deposits": int(cnt[S.C_FALLBACK]),
+            "retraction_deficits": int(cnt[S.C_DEFICIT]),
+            "wall_s": self.wall_s,
+            "steps_per_s": self.steps / self.wall_s if self.wall_s > 0 else 0.0,
+            "stop_reason": self.stop_reason,
+            "version": __version__,
+        }
+
+
+def _uniform(state: np.ndarray) -> float:
+    from .rng import uniform
+
+    return float(uniform(state))
+
+
+@dataclass
+class Result:
+    """A finished run: its config, summary figures and final state."""
+
+    config: Config
+    summary: dict[str, Any]
+    chain_xy: np.ndarray
+    concentration: np.ndarray
+    air_fraction: np.ndarray
+    air_mask: np.ndarray
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def lambda_mm(self) -> float:
+        return float(self.summary["lambda_mm"])
+
+
+def simulate(config: Config | None = None, **overrides: Any) -> Result:
+    """Run one simulation to its stop condition; ``overrides`` are dotted config keys."""
+    config = (config or Config.build()).replace(**overrides) if overrides else (
+        config or Config.build())
+    sim = Simulation(config)
+    sim.run()
+    return Result(config, sim.summary(), sim.chain_xy, sim.concentration.copy(),
+                  sim.air_fraction.copy(), sim.air_mask)
