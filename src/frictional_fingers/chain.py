@@ -59,14 +59,20 @@ def grow(nf, ni, heap, free, n_free, capacity):
     return nf2, ni2, heap2, free2, n_free + capacity - old
 
 
-def chain_order(ni: np.ndarray, head: int) -> np.ndarray:
+@njit(cache=True)
+def chain_order(ni, head):
     """Node ids in chain order starting at ``head`` (closed chain)."""
-    ids = [head]
-    node = int(ni[head, NEXT])
+    n = 1
+    node = ni[head, NEXT]
     while node != head and node >= 0:
-        ids.append(node)
-        node = int(ni[node, NEXT])
-    return np.asarray(ids, dtype=np.int64)
+        n += 1
+        node = ni[node, NEXT]
+    ids = np.empty(n, np.int64)
+    node = head
+    for k in range(n):
+        ids[k] = node
+        node = ni[node, NEXT]
+    return ids
 
 
 # --------------------------------------------------------------------------

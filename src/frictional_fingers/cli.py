@@ -10,7 +10,7 @@ from typing import Any
 
 import click
 
-from . import __version__
+from . import __version__, runner, storage
 from .config import Config, ConfigError
 
 
@@ -28,7 +28,7 @@ def main(argv: list[str] | None = None) -> None:
     except click.exceptions.ClickException as err:  # usage errors, bad options
         click.echo(f"fingers: error: {err.format_message()}", err=True)
         sys.exit(2)
-    except (ConfigError, UserError) as err:
+    except (ConfigError, UserError, storage.RunFileError) as err:
         click.echo(f"fingers: error: {err}", err=True)
         sys.exit(2)
 
@@ -89,55 +89,42 @@ def build_config(config_file: Path | None, options: dict[str, Any], sets: tuple[
               help="any config key, e.g. --set noise.amplitude=0.02 (repeatable)")
 @click.option("--out", type=click.Path(path_type=Path), help="run directory [runs/<name>]")
 @click.option("--quiet", "-q", is_flag=True, help="no progress output")
-def run(phi, seed, width, height, max_steps, name, config_file, sets, out, quiet) -> None:
+@click.option("--force", is_flag=True, help="overwrite an existing run in --out")
+def run(phi, seed, width, height, max_steps, name, config_file, sets, out, quiet, force) -> None:
     """Run one simulation; write summary.json and pattern.png into the run directory."""
     options = {"phi": phi, "seed": seed, "domain.width_mm": width, "domain.height_mm": height,
                "limits.max_steps": max_steps, "name": name}
     config = build_config(config_file, options, sets)
     out = out or Path("runs") / config.run_name
-    summary = run_to_directory(config, out, quiet=quiet)
+    if (out / "run.h5").exists() and not force:
+        raise UserError(f"{out} already holds a run; use `fingers resume {out}` to continue it "
+                        "or --force to start over")
+    _guarded(lambda: runner.run_to_directory(config, out, quiet=quiet), out, quiet)
+
+
+@cli.command()
+@click.argument("directory", type=click.Path(path_type=Path))
+@click.option("--quiet", "-q", is_flag=True, help="no progress output")
+def resume(directory: Path, quiet: bool) -> None:
+    """Continue an interrupted run from its last checkpoint."""
+    data = storage.open_run(directory)
+    if data.finished:
+        raise UserError(f"{directory}: the run has finished ({data.summary['stop_reason']}); "
+                        "nothing to resume")
+    _guarded(lambda: runner.resume_directory(directory, quiet=quiet), directory, quiet)
+
+
+def _guarded(start, out: Path, quiet: bool) -> None:
+    """Run ``start()``; on SIGINT/SIGTERM say how to resume and exit 128 + signal."""
+    try:
+        summary = start()
+    except runner.Interrupted as stop:
+        click.echo(f"fingers: {stop}", err=True)
+        sys.exit(128 + stop.signum)
+    except OSError as err:
+        raise UserError(f"{out}: {err.strerror or err}") from None
     if not quiet:
         click.echo(_format_summary(summary, out))
-
-
-def run_to_directory(config: Config, out: Path, quiet: bool = True) -> dict[str, Any]:
-    """Run ``config`` to its end and write summary.json, pattern.png and config.toml."""
-    from .plotting import save_pattern
-    from .simulation import Simulation
-
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise UserError(f"--out {out}: {err.strerror}") from None
-    (out / "config.toml").write_text(config.to_toml())
-    sim = Simulation(config)
-    progress = None if quiet or not sys.stderr.isatty() else _Progress()
-    sim.run(chunk=5000, callback=progress)
-    if progress is not None:
-        progress.close()
-    summary = sim.summary()
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    title = (f"phi = {config.phi:g}, seed {config.seed}, {summary['steps']} steps, "
-             f"Lambda = {summary['lambda_mm']:.2f} mm (theory {summary['lambda_theory_mm']:.2f})")
-    save_pattern(out / "pattern.png", sim, title=title)
-    return summary
-
-
-class _Progress:
-    """One status line on the terminal, rewritten after each chunk of steps."""
-
-    def __init__(self) -> None:
-        self.t0 = time.perf_counter()
-
-    def __call__(self, sim) -> None:
-        elapsed = time.perf_counter() - self.t0
-        rate = sim.steps / elapsed if elapsed > 0 else 0.0
-        line = (f"\r{sim.steps:>9d} steps  {rate:>8.0f} steps/s  air {sim.air_area_mm2:8.1f} mm2"
-                f"  nodes {sim.n_nodes:6d}  Lambda {sim.lambda_mm:5.2f} mm")
-        click.echo(line, nl=False, err=True)
-
-    def close(self) -> None:
-        click.echo("", err=True)
 
 
 def _format_summary(s: dict[str, Any], out: Path) -> str:
@@ -151,6 +138,45 @@ def _format_summary(s: dict[str, Any], out: Path) -> str:
         f"ratio {s['lambda_mm'] / s['lambda_theory_mm']:.2f})",
         f"mass       drift {s['mass_relative_drift']:.1e}, in air {s['mass_in_air']:.3f} mm2",
     ])
+
+
+@cli.command()
+@click.argument("directory", type=click.Path(path_type=Path))
+@click.option("--snapshots", "which", help="comma-separated snapshot indices [5 evenly spread]")
+@click.option("--count", type=click.IntRange(1, 50), default=5, show_default=True,
+              help="number of evenly spread snapshots")
+@click.option("--out", type=click.Path(path_type=Path), help="output directory [DIRECTORY]")
+def plot(directory: Path, which: str | None, count: int, out: Path | None) -> None:
+    """Write snapshots.png, pressure.png (p_min(t)) and lambda.png for a run."""
+    from .plotting import write_plots
+
+    data = storage.open_run(directory)
+    n = len(data.snapshot_info)
+    indices = None
+    if which:
+        indices = [int(v) for v in _float_list(which, "--snapshots")]
+        bad = [k for k in indices if not -n <= k < n]
+        if bad:
+            raise UserError(f"--snapshots {bad[0]}: the run has {n} snapshots (0 to {n - 1})")
+    for path in write_plots(data, out or data.path.parent, indices, count):
+        click.echo(str(path))
+
+
+@cli.command()
+@click.argument("directory", type=click.Path(path_type=Path))
+@click.option("--gif", is_flag=True, help="write a GIF instead of an MP4")
+@click.option("--fps", type=click.IntRange(1, 120), default=10, show_default=True)
+@click.option("--out", type=click.Path(path_type=Path), help="movie file [DIRECTORY/growth.mp4]")
+def movie(directory: Path, gif: bool, fps: int, out: Path | None) -> None:
+    """Write a movie of the growth, one frame per snapshot."""
+    from .plotting import write_movie
+
+    data = storage.open_run(directory)
+    if not data.snapshot_info:
+        raise UserError(f"{directory}: the run file has no snapshots")
+    path = out or data.path.parent / ("growth.gif" if gif else "growth.mp4")
+    frames = write_movie(data, path, fps=fps)
+    click.echo(f"{path}  ({frames} frames)")
 
 
 @cli.command()

@@ -114,6 +114,17 @@ class Limits(_Section):
     max_time_s: float | None = Field(None, gt=0, description="stop at this physical time")
 
 
+class Output(_Section):
+    """What a run keeps (does not change the simulation)."""
+
+    series_every_steps: int = Field(10, ge=1, description="time-series row every N steps")
+    snapshot_every_air_mm2: float | None = Field(
+        50.0, gt=0, description="snapshot each time the air area grows by this, mm^2"
+    )
+    snapshot_every_steps: int | None = Field(None, ge=1, description="snapshot every N steps")
+    checkpoint_every_s: float = Field(30.0, gt=0, description="checkpoint interval, wall s")
+
+
 class Config(_Section):
     """Everything that fixes a run; with the seed it fixes it bit for bit."""
 
@@ -126,6 +137,7 @@ class Config(_Section):
     noise: Noise = Noise()
     flow: Flow = Flow()
     limits: Limits = Limits()
+    output: Output = Output()
 
     @model_validator(mode="after")
     def _fits(self) -> Config:

@@ -80,3 +80,104 @@ def save_pattern(path, sim_or_result, title: str | None = None, dpi: int = 150) 
     fig = plot_pattern(obj.concentration, obj.air_mask, grid, title=title)
     fig.savefig(path, dpi=dpi, bbox_inches="tight")
     plt.close(fig)
+
+
+# --------------------------------------------------------------------------
+# run files
+
+
+def _pick_snapshots(n: int, count: int) -> list[int]:
+    if n == 0:
+        return []
+    return sorted(set(np.linspace(0, n - 1, min(count, n)).round().astype(int).tolist()))
+
+
+def plot_snapshots(run, indices: list[int] | None = None, count: int = 5):
+    """A row of patterns at chosen snapshots (like a row of the paper's Fig. 9)."""
+    import matplotlib.pyplot as plt
+
+    indices = _pick_snapshots(len(run.snapshot_info), count) if indices is None else indices
+    if not indices:
+        raise ValueError("the run file has no snapshots")
+    grid = run.config.numerics.grid_mm
+    fig, axes = plt.subplots(1, len(indices), figsize=(3.0 * len(indices), 3.2), squeeze=False)
+    for ax, k in zip(axes[0], indices):
+        snap = run.snapshot(k)
+        plot_pattern(snap.concentration, snap.air_mask, grid, ax=ax,
+                     title=f"t = {snap.time_s / 3600:.2f} h, step {snap.step}")
+    fig.suptitle(f"phi = {run.config.phi:g}, seed {run.config.seed}", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_pressure(run):
+    """The pressure signal: threshold of the moved node p_min against time."""
+    import matplotlib.pyplot as plt
+
+    s = run.series
+    fig, ax = plt.subplots(figsize=(7, 3))
+    ax.plot(s["time_s"] / 3600.0, s["p_min_mm"], lw=0.4)
+    ax.set_xlabel("time t = h (A_air - A_0) / q  [h]")
+    ax.set_ylabel("p_min  [mm]  (p / (sigma_xi / xi))")
+    ax.set_title("pressure signal", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_lambda(run):
+    """Lambda = A_air / C against time, with the theory value."""
+    import matplotlib.pyplot as plt
+
+    from .theory import characteristic_length
+
+    s = run.series
+    fig, ax = plt.subplots(figsize=(7, 3))
+    ax.plot(s["time_s"] / 3600.0, s["lambda_mm"], label="simulation")
+    ax.axhline(float(characteristic_length(run.config.phi, run.config.model.a_mm2)), ls="--",
+               color="k", label="theory 2 sqrt(A) chi(phi)")
+    ax.set_xlabel("time [h]")
+    ax.set_ylabel("Lambda [mm]")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def write_plots(run, out_dir, indices: list[int] | None = None, count: int = 5) -> list:
+    """Write snapshots.png, pressure.png and lambda.png; returns the paths."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from pathlib import Path
+
+    out_dir = Path(out_dir)
+    paths = []
+    for name, fig in (("snapshots", plot_snapshots(run, indices, count)),
+                      ("pressure", plot_pressure(run)), ("lambda", plot_lambda(run))):
+        path = out_dir / f"{name}.png"
+        fig.savefig(path, dpi=130)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def write_movie(run, path, fps: int = 10, max_pixels: int = 720) -> int:
+    """Write the growth as a movie (MP4 via imageio-ffmpeg, or GIF by the
+    suffix), one frame per snapshot; returns the number of frames."""
+    from pathlib import Path
+
+    import imageio.v2 as imageio
+
+    path = Path(path)
+    frames = 0
+    kwargs = {"fps": fps, "macro_block_size": 1} if path.suffix.lower() != ".gif" else {
+        "duration": 1.0 / fps, "loop": 0}
+    with imageio.get_writer(path, **kwargs) as writer:
+        for snap in run.snapshots():
+            img = pattern_rgb(snap.concentration, snap.air_mask)[::-1]  # y up
+            step = max(1, int(np.ceil(max(img.shape[:2]) / max_pixels)))
+            img = img[::step, ::step]
+            img = img[: img.shape[0] // 2 * 2, : img.shape[1] // 2 * 2]  # even size for H.264
+            writer.append_data((img * 255).astype(np.uint8))
+            frames += 1
+    return frames

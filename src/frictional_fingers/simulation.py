@@ -22,20 +22,50 @@ from .chain import KEY, MOBILE, NEXT, PREV, STAGNANT, STATE, X, Y
 from .config import Config
 from .field import bead_mass, correlated_noise, rasterize_polygon, sorted_offsets
 from .laws import LAWS
-from .rng import new_state
+from .rng import new_state, uniform
 
 S = stepper  # slot names live in the stepper module
+# the arrays of the stepper's state tuple, in order
+STATE_ARRAYS = ("nf", "ni", "heap", "free", "cnt", "acc", "conc", "air", "airmask", "offsets",
+                "offdist", "prm", "iprm", "rng")
 
 
 class Simulation:
     """State of one run: chain, bead field, queue, random state, counters."""
 
-    def __init__(self, config: Config):
+    def __init__(self, config: Config, _state: dict[str, Any] | None = None):
         self.config = config
-        seeds = np.random.SeedSequence(config.seed).spawn(2)
+        self.grid_mm = config.numerics.grid_mm
+        if _state is None:
+            _state = self._initial_state()
+        names = STATE_ARRAYS
+        self._st = tuple(_state[k] for k in names)
+        self.rng_state = self._st[names.index("rng")]
+        self.mass_initial = float(_state["mass_initial"])
+        self.air_initial_mm2 = float(_state["air_initial_mm2"])
+        self.wall_s = float(_state.get("wall_s", 0.0))
+        self._code = int(_state.get("code", stepper.RUNNING))
+        self._rows = [np.asarray(_state["series"], dtype=float).reshape(-1, len(stepper.SERIES))]
+        self._record = np.empty((4096, len(stepper.SERIES)))
+
+    @classmethod
+    def from_state(cls, config: Config, state: dict[str, Any]) -> Simulation:
+        """Rebuild a simulation from :meth:`state` (a checkpoint); it continues
+        exactly as the original would have."""
+        return cls(config, _state=state)
+
+    def state(self) -> dict[str, Any]:
+        """Everything needed to continue the run bit for bit (copies)."""
+        out: dict[str, Any] = {k: a.copy() for k, a in zip(STATE_ARRAYS, self._st)}
+        out.update(mass_initial=self.mass_initial, air_initial_mm2=self.air_initial_mm2,
+                   wall_s=self.wall_s, code=self._code, series=self.series_array())
+        return out
+
+    def _initial_state(self) -> dict[str, Any]:
+        config = self.config
         num = config.numerics
-        dg = num.grid_mm
-        self.grid_mm = dg
+        dg = self.grid_mm
+        seeds = np.random.SeedSequence(config.seed).spawn(2)
         nx = int(round(config.domain.width_mm / dg))
         ny = int(round(config.domain.height_mm / dg))
         conc = self._initial_field((ny, nx), np.random.default_rng(seeds[0]))
@@ -46,13 +76,11 @@ class Simulation:
         displaced = float(np.sum(conc * air))  # cell-area units
         if config.domain.initial_beads == "removed":
             displaced = 0.0
-        self.mass_initial = bead_mass(conc, air, dg) + displaced * dg * dg
-        air_initial = polygon_area(xy)
+        mass_initial = bead_mass(conc, air, dg) + displaced * dg * dg
         capacity = max(4096, 4 * len(xy))
         nf, ni, heap, free = chain.allocate(capacity)
         n = len(xy)
         ids = free[capacity - n :][::-1].copy()
-        free_count = capacity - n
         for k, node in enumerate(ids):
             nf[node, X], nf[node, Y] = xy[k]
             ni[node, PREV] = ids[k - 1]
@@ -61,22 +89,26 @@ class Simulation:
         cnt = np.zeros(S.N_CNT, np.int64)
         cnt[S.C_HEAD] = ids[0]
         cnt[S.C_NODES] = n
-        cnt[S.C_FREE] = free_count
+        cnt[S.C_FREE] = capacity - n
         acc = np.zeros(S.N_ACC)
-        acc[S.A_AREA] = air_initial
+        acc[S.A_AREA] = polygon_area(xy)
         acc[S.A_PERIM] = polygon_perimeter(xy)
-        self.air_initial_mm2 = air_initial
+        acc[S.A_PMIN] = np.nan
         offsets, offdist = sorted_offsets(config.max_thickness / dg + 1.0)
-        self.rng_state = new_state(seeds[1])
-        self._st = (nf, ni, heap, free, cnt, acc, conc, air, airmask, offsets, offdist,
-                    self._float_params(), self._int_params(), self.rng_state)
-        lnoise = num.thickness_noise * dg
+        rng = new_state(seeds[1])
+        st = (nf, ni, heap, free, cnt, acc, conc, air, airmask, offsets, offdist,
+              self._float_params(), self._int_params(), rng)
         if num.thickness_noise_mode != "per_evaluation":
+            lnoise = num.thickness_noise * dg
             for node in ids:
-                nf[node, chain.NOISE] = lnoise * (2.0 * _uniform(self.rng_state) - 1.0)
-        stepper.initialize(self._st, ids, np.full(n, displaced / n))
-        self.wall_s = 0.0
-        self._code = stepper.RUNNING
+                nf[node, chain.NOISE] = lnoise * (2.0 * uniform(rng) - 1.0)
+        stepper.initialize(st, ids, np.full(n, displaced / n))
+        first = np.empty((1, len(stepper.SERIES)))
+        stepper.record_row(st, first, 0)
+        state = dict(zip(STATE_ARRAYS, st))
+        state.update(mass_initial=mass_initial, air_initial_mm2=float(acc[S.A_AREA]),
+                     series=first)
+        return state
 
     # -- set-up ------------------------------------------------------------
     def _centre(self) -> tuple[float, float]:
@@ -135,8 +167,9 @@ class Simulation:
         """False once a stop condition (including the config's limits) is met."""
         return self.stop_reason == "running"
 
-    def step(self, n: int = 1) -> str:
-        """Advance up to ``n`` steps, never past the config's limits.
+    def step(self, n: int = 1, until_air_mm2: float | None = None) -> str:
+        """Advance up to ``n`` steps, never past the config's limits, and stop
+        early once the air area reaches ``until_air_mm2`` (for snapshots).
 
         Returns the stop reason ("running" if none was met).
         """
@@ -146,16 +179,30 @@ class Simulation:
         target = self.steps + n
         if limits.max_steps is not None:
             target = min(target, limits.max_steps)
+        area_limit = self._area_limit()
+        pause_area = until_air_mm2 is not None and (area_limit <= 0 or until_air_mm2 < area_limit)
+        if pause_area:
+            area_limit = until_air_mm2
         t0 = time.perf_counter()
+        every = self.config.output.series_every_steps
         while True:
-            code = stepper.run_steps(self._st, target, self._area_limit())
-            if code != stepper.NEED_GROW:
+            code, rows = stepper.run_recorded(self._st, target, area_limit, self._record, every)
+            if rows:
+                self._rows.append(self._record[:rows].copy())
+            if code == stepper.NEED_GROW:
+                self._grow()
+            elif code != stepper.RECORD_FULL:
                 break
-            self._grow()
         self.wall_s += time.perf_counter() - t0
         if code == stepper.STOP_MAX_STEPS and self.steps < (limits.max_steps or np.inf):
             code = stepper.RUNNING  # only this call's n was reached
+        if code == stepper.STOP_MAX_AREA and pause_area:
+            code = stepper.RUNNING  # only the caller's pause was reached
         self._code = code
+        if code != stepper.RUNNING and self._rows[-1][-1, 0] != self.steps:
+            last = np.empty((1, len(stepper.SERIES)))
+            stepper.record_row(self._st, last, 0)
+            self._rows.append(last)
         return self.stop_reason
 
     def run(self, chunk: int = 20000, callback: Callable[[Simulation], Any] | None = None) -> str:
@@ -190,6 +237,24 @@ class Simulation:
             return "max_time" if self._area_limit() < (
                 self.config.limits.max_air_area_mm2 or np.inf) else "max_air_area"
         return stepper.STOP_NAMES[code]
+
+    def series_array(self) -> np.ndarray:
+        """The recorded time series, shape (rows, len(stepper.SERIES))."""
+        if len(self._rows) > 1:
+            self._rows = [np.concatenate(self._rows)]
+        return self._rows[0]
+
+    @property
+    def series(self) -> dict[str, np.ndarray]:
+        """Recorded time series by column name (see :data:`stepper.SERIES`), plus
+        time_s and lambda_mm."""
+        data = self.series_array()
+        out = {name: data[:, k].copy() for k, name in enumerate(stepper.SERIES)}
+        flow = self.config.flow
+        out["time_s"] = flow.gap_mm * (out["air_area_mm2"] - self.air_initial_mm2) / (
+            flow.flux_mm3_per_s)
+        out["lambda_mm"] = out["air_area_mm2"] / out["perimeter_mm"]
+        return out
 
     @property
     def steps(self) -> int:
@@ -308,12 +373,6 @@ class Simulation:
             "stop_reason": self.stop_reason,
             "version": __version__,
         }
-
-
-def _uniform(state: np.ndarray) -> float:
-    from .rng import uniform
-
-    return float(uniform(state))
 
 
 @dataclass

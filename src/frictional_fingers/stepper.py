@@ -623,3 +623,45 @@ def initialize(st, ids, masses):
     deposit(st, ids, masses, n)
     for k in range(n):
         evaluate_node(st, ids[k], False)
+
+
+# columns of the per-step record: step, air area (mm^2), perimeter (mm),
+# threshold of the moved node p_min (mm), nodes, stagnant nodes
+SERIES = ("step", "air_area_mm2", "perimeter_mm", "p_min_mm", "nodes", "stagnant_nodes")
+RECORD_FULL = 100  # run_recorded result: the record buffer is full, call again
+
+
+@njit(cache=True)
+def record_row(st, record, row):
+    cnt, acc = st[4], st[5]
+    record[row, 0] = cnt[C_STEP]
+    record[row, 1] = acc[A_AREA]
+    record[row, 2] = acc[A_PERIM]
+    record[row, 3] = acc[A_PMIN]
+    record[row, 4] = cnt[C_NODES]
+    record[row, 5] = cnt[C_STAGNANT]
+
+
+@njit(cache=True)
+def run_recorded(st, max_steps, max_area, record, every):
+    """:func:`run_steps` that writes a row of ``record`` (columns SERIES) after
+    every ``every``-th step and after the last one.
+
+    Returns (result code, rows written); RECORD_FULL when ``record`` filled up.
+    """
+    cnt, acc = st[4], st[5]
+    rows = 0
+    while cnt[C_STEP] < max_steps:
+        if max_area > 0.0 and acc[A_AREA] >= max_area:
+            return STOP_MAX_AREA, rows
+        if rows == record.shape[0]:
+            return RECORD_FULL, rows
+        code = step(st)
+        if code == NEED_GROW:
+            return code, rows
+        if code != RUNNING or cnt[C_STEP] % every == 0:
+            record_row(st, record, rows)
+            rows += 1
+        if code != RUNNING:
+            return code, rows
+    return STOP_MAX_STEPS, rows

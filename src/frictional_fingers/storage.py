@@ -1,0 +1,265 @@
+"""HDF5 run files: config, time series, snapshots and a checkpoint (h5py).
+
+Layout of ``DIR/run.h5`` (format version 1)::
+
+    /                     attrs: format, format_version, package_version,
+                          versions (JSON: python, numpy, scipy, numba, h5py),
+                          config (TOML), seed, summary (JSON, once finished)
+    /series/<column>      1-D, one row per recorded step: step, air_area_mm2,
+                          perimeter_mm, p_min_mm, nodes, stagnant_nodes
+    /snapshots/<k>        k = 000000, 000001, ...; attrs step, air_area_mm2, time_s
+        chain_xy          (N, 2) float64, mm, chain order (counter-clockwise)
+        node_state        (N,) int8, 1 mobile, 2 stagnant
+        concentration     (ny, nx) float32, gzip: bead concentration f
+        air_fraction      (ny, nx) float32, gzip: air-covered fraction of each cell
+    /checkpoint/<array>   the complete state (float64/int64, exact); attrs:
+                          step, mass_initial, air_initial_mm2, wall_s, code,
+                          next_snapshot_air_mm2, next_snapshot_step
+
+The file is only ever replaced whole: each write goes to a copy that is then
+renamed over the old file (``os.replace``). A run killed at any moment leaves
+the last complete file, which opens and resumes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__, stepper
+from .config import Config, ConfigError
+
+FORMAT = "frictional-fingers run"
+FORMAT_VERSION = 1
+RUN_FILE = "run.h5"
+
+
+class RunFileError(Exception):
+    """A run file that is missing, truncated, corrupted or not a run file."""
+
+
+def _h5py():
+    import h5py
+
+    return h5py
+
+
+def dependency_versions() -> dict[str, str]:
+    import numba
+    import scipy
+
+    return {"python": platform.python_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__, "numba": numba.__version__,
+            "h5py": _h5py().__version__, "frictional_fingers": __version__}
+
+
+@dataclass
+class Snapshot:
+    """The pattern at one step."""
+
+    step: int
+    air_area_mm2: float
+    time_s: float
+    chain_xy: np.ndarray
+    node_state: np.ndarray
+    concentration: np.ndarray
+    air_fraction: np.ndarray
+
+    @property
+    def air_mask(self) -> np.ndarray:
+        return self.air_fraction >= 0.5
+
+
+def snapshot_of(sim) -> Snapshot:
+    return Snapshot(sim.steps, sim.air_area_mm2, sim.time_s, sim.chain_xy, sim.node_state,
+                    sim.concentration.astype(np.float32),
+                    sim.air_fraction.astype(np.float32))
+
+
+class RunWriter:
+    """Writes a run file; every :meth:`write` replaces the file atomically."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+
+    def create(self, config: Config) -> None:
+        h5py = _h5py()
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        with h5py.File(tmp, "w") as f:
+            f.attrs["format"] = FORMAT
+            f.attrs["format_version"] = FORMAT_VERSION
+            f.attrs["package_version"] = __version__
+            f.attrs["versions"] = json.dumps(dependency_versions())
+            f.attrs["config"] = config.to_toml()
+            f.attrs["seed"] = config.seed
+            g = f.create_group("series")
+            for name in stepper.SERIES:
+                g.create_dataset(name, shape=(0,), maxshape=(None,), dtype="f8",
+                                 chunks=(4096,))
+            f.create_group("snapshots")
+        _replace(tmp, self.path)
+
+    def write(self, sim, snapshots: list[Snapshot], schedule: dict[str, float],
+              summary: dict[str, Any] | None = None) -> None:
+        """Append the new series rows and ``snapshots``, replace the checkpoint."""
+        h5py = _h5py()
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        shutil.copyfile(self.path, tmp)
+        with h5py.File(tmp, "a") as f:
+            series = sim.series_array()
+            g = f["series"]
+            done = g[stepper.SERIES[0]].shape[0]
+            for k, name in enumerate(stepper.SERIES):
+                g[name].resize((series.shape[0],))
+                g[name][done:] = series[done:, k]
+            snaps = f["snapshots"]
+            for snap in snapshots:
+                s = snaps.create_group(f"{len(snaps):06d}")
+                s.attrs["step"] = snap.step
+                s.attrs["air_area_mm2"] = snap.air_area_mm2
+                s.attrs["time_s"] = snap.time_s
+                s.create_dataset("chain_xy", data=snap.chain_xy)
+                s.create_dataset("node_state", data=snap.node_state.astype(np.int8))
+                for name in ("concentration", "air_fraction"):
+                    s.create_dataset(name, data=getattr(snap, name), compression="gzip",
+                                     compression_opts=4, shuffle=True)
+            _write_checkpoint(f, sim.state(), schedule)
+            if summary is not None:
+                f.attrs["summary"] = json.dumps(summary)
+        _replace(tmp, self.path)
+
+
+def _write_checkpoint(f, state: dict[str, Any], schedule: dict[str, float]) -> None:
+    if "checkpoint" not in f:
+        f.create_group("checkpoint")
+    g = f["checkpoint"]
+    for name, value in state.items():
+        if isinstance(value, np.ndarray):
+            if name == "series":
+                continue  # the series group holds it
+            if name in g and g[name].shape == value.shape and g[name].dtype == value.dtype:
+                g[name][...] = value  # same space reused: the file does not grow
+            else:
+                if name in g:
+                    del g[name]
+                g.create_dataset(name, data=value)
+        else:
+            g.attrs[name] = value
+    g.attrs["step"] = int(state["cnt"][stepper.C_STEP])
+    for key, value in schedule.items():
+        g.attrs[key] = value
+
+
+def _replace(tmp: Path, path: Path) -> None:
+    with open(tmp, "rb+") as fh:
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+@dataclass
+class RunData:
+    """An opened run file: config, series, snapshots, and the way to resume."""
+
+    path: Path
+    config: Config
+    attrs: dict[str, Any]
+    series: dict[str, np.ndarray]
+    snapshot_info: list[dict[str, float]] = field(default_factory=list)
+
+    @property
+    def summary(self) -> dict[str, Any] | None:
+        text = self.attrs.get("summary")
+        return json.loads(text) if text else None
+
+    @property
+    def finished(self) -> bool:
+        return self.summary is not None
+
+    def snapshot(self, k: int) -> Snapshot:
+        """Snapshot ``k`` (negative counts from the end)."""
+        n = len(self.snapshot_info)
+        if not -n <= k < n:
+            raise IndexError(f"snapshot {k}: the run file has {n} snapshots")
+        k %= n
+        with _open(self.path) as f:
+            g = f["snapshots"][f"{k:06d}"]
+            return Snapshot(int(g.attrs["step"]), float(g.attrs["air_area_mm2"]),
+                            float(g.attrs["time_s"]), g["chain_xy"][()], g["node_state"][()],
+                            g["concentration"][()], g["air_fraction"][()])
+
+    def snapshots(self):
+        """All snapshots, in order (read one at a time)."""
+        for k in range(len(self.snapshot_info)):
+            yield self.snapshot(k)
+
+    def checkpoint(self) -> tuple[dict[str, Any], dict[str, float]]:
+        """(state for Simulation.from_state, snapshot schedule)."""
+        with _open(self.path) as f:
+            if "checkpoint" not in f:
+                raise RunFileError(f"{self.path}: no checkpoint to resume from")
+            g = f["checkpoint"]
+            state: dict[str, Any] = {name: g[name][()] for name in g}
+            attrs = dict(g.attrs)
+            series = np.stack([f["series"][name][()] for name in stepper.SERIES], axis=1)
+        for key in ("mass_initial", "air_initial_mm2", "wall_s", "code"):
+            state[key] = attrs[key]
+        state["code"] = int(state["code"])
+        state["series"] = series
+        schedule = {k: float(attrs[k]) for k in attrs if k.startswith("next_snapshot")}
+        return state, schedule
+
+    def resume(self):
+        """A Simulation continuing from the checkpoint, and the snapshot schedule."""
+        from .simulation import Simulation
+
+        state, schedule = self.checkpoint()
+        return Simulation.from_state(self.config, state), schedule
+
+
+def _open(path: Path):
+    h5py = _h5py()
+    try:
+        return h5py.File(path, "r")
+    except FileNotFoundError:
+        raise RunFileError(f"{path}: no such run file") from None
+    except OSError as err:
+        raise RunFileError(f"{path}: cannot be read as a run file (truncated or "
+                           f"corrupted?): {err}") from None
+
+
+def open_run(path: str | os.PathLike) -> RunData:
+    """Open a run file, or the run file of a run directory."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / RUN_FILE
+    try:
+        with _open(path) as f:
+            attrs = dict(f.attrs)
+            if attrs.get("format") != FORMAT:
+                raise RunFileError(f"{path}: not a frictional-fingers run file")
+            if int(attrs.get("format_version", -1)) > FORMAT_VERSION:
+                raise RunFileError(f"{path}: format version {attrs['format_version']} is newer "
+                                   f"than this package reads ({FORMAT_VERSION})")
+            data = {name: f["series"][name][()] for name in stepper.SERIES}
+            info = [dict(g.attrs) for _, g in sorted(f["snapshots"].items())]
+    except RunFileError:
+        raise
+    except (OSError, KeyError) as err:
+        raise RunFileError(f"{path}: damaged run file: {err}") from None
+    try:
+        config = Config.from_toml(attrs["config"])
+    except ConfigError as err:
+        raise RunFileError(f"{path}: stored config is invalid: {err}") from None
+    flow = config.flow
+    a0 = data["air_area_mm2"][0] if len(data["air_area_mm2"]) else 0.0
+    data["time_s"] = flow.gap_mm * (data["air_area_mm2"] - a0) / flow.flux_mm3_per_s
+    with np.errstate(divide="ignore", invalid="ignore"):
+        data["lambda_mm"] = data["air_area_mm2"] / data["perimeter_mm"]
+    return RunData(path, config, attrs, data, info)
