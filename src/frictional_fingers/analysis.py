@@ -90,3 +90,45 @@ def self_crossings(xy: np.ndarray, closed: bool = True) -> int:
         return 0
     cell = max(polygon_perimeter(xy, closed) / len(xy), 1e-12) * 2.0
     return int(_count_crossings(xy[:, 0].copy(), xy[:, 1].copy(), cell, closed))
+
+
+def slope_through_origin(x, y) -> tuple[float, float]:
+    """Least-squares slope of y = s x and its standard error."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    if len(x) < 2:
+        raise ValueError("need at least two points to fit a slope with an error")
+    sxx = float(np.dot(x, x))
+    slope = float(np.dot(x, y)) / sxx
+    resid = y - slope * x
+    stderr = float(np.sqrt(np.dot(resid, resid) / (len(x) - 1) / sxx))
+    return slope, stderr
+
+
+def calibrate(phi, lambda_mm) -> dict[str, float]:
+    """The paper's calibration: fit Lambda = s chi(phi), A = (s / 2)^2.
+
+    Returns slope_mm, its stderr, A_mm2 and A_stderr_mm2 (delta method:
+    dA = s ds / 2), and n.
+    """
+    from .theory import chi
+
+    slope, err = slope_through_origin(chi(np.asarray(phi, float)), lambda_mm)
+    return {"slope_mm": slope, "slope_stderr_mm": err, "A_mm2": (slope / 2.0) ** 2,
+            "A_stderr_mm2": abs(slope) * err / 2.0, "n": int(len(np.atleast_1d(phi)))}
+
+
+def lambda_by_phi(rows: list[dict]) -> list[dict[str, float]]:
+    """Mean and standard deviation of Lambda over seeds, per phi, from sweep rows
+    (rows whose status is not 'done' are left out)."""
+    groups: dict[float, list[float]] = {}
+    for row in rows:
+        if row.get("status", "done") != "done" or row.get("lambda_mm") in (None, ""):
+            continue
+        groups.setdefault(float(row["phi"]), []).append(float(row["lambda_mm"]))
+    out = []
+    for phi in sorted(groups):
+        values = np.asarray(groups[phi])
+        out.append({"phi": phi, "n": len(values), "lambda_mm": float(values.mean()),
+                    "lambda_std_mm": float(values.std(ddof=1)) if len(values) > 1 else 0.0})
+    return out

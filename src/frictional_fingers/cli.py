@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -177,6 +177,212 @@ def movie(directory: Path, gif: bool, fps: int, out: Path | None) -> None:
     path = out or data.path.parent / ("growth.gif" if gif else "growth.mp4")
     frames = write_movie(data, path, fps=fps)
     click.echo(f"{path}  ({frames} frames)")
+
+
+def _sweep_grid(phi: str, sets: tuple[str, ...]) -> dict[str, list[Any]]:
+    grid: dict[str, list[Any]] = {"phi": _float_list(phi, "--phi")}
+    for item in sets:
+        if "=" not in item:
+            raise UserError(f"--set {item!r}: expected KEY=V1,V2,..., e.g. noise.amplitude=0.02,0.05")
+        key, values = item.split("=", 1)
+        grid[key.strip()] = [_scalar(v.strip()) for v in values.split(",") if v.strip()]
+    return grid
+
+
+def _do_sweep(grid, seeds, seed, options, config_file, workers, scheduler, out, quiet):
+    from . import sweep as sw
+
+    if seeds < 1:
+        raise UserError(f"--seeds {seeds}: must be >= 1")
+    if seed < 0:
+        raise UserError(f"--seed {seed}: must be >= 0")
+    if workers is not None and workers < 1:
+        raise UserError(f"--workers {workers}: must be >= 1")
+    base = build_config(config_file, options, ())
+    points = sw.expand(base, grid, seeds, seed)
+    est = sum(sw.estimate_steps(p.config) for p in points) / 20000.0
+    n_workers = workers or (None if scheduler else os.cpu_count())
+    if not quiet:
+        where = scheduler or f"{n_workers} local workers"
+        click.echo(f"sweep: {len(points)} runs on {where} -> {out}  "
+                   f"(rough estimate {est / (n_workers or 1):.0f} s)")
+
+    def report(row, done, total):
+        if not quiet:
+            extra = (f"Lambda {float(row['lambda_mm']):.2f} mm, {row['stop_reason']}"
+                     if row["status"] == "done" else row["error"])
+            click.echo(f"  [{done}/{total}] {row['run']}: {row['status']}  {extra}")
+
+    rows = sw.run_sweep(points, out, workers=workers, scheduler=scheduler, on_result=report)
+    failed = [r for r in rows if r["status"] != "done"]
+    if not quiet:
+        click.echo(f"{len(rows) - len(failed)} done, {len(failed)} failed -> {out / sw.RESULTS}")
+    return rows
+
+
+@cli.command()
+@click.option("--phi", default="0.3", show_default=True, help="comma-separated filling fractions")
+@click.option("--seeds", type=int, default=3, show_default=True, help="runs per grid point")
+@click.option("--seed", type=int, default=0, show_default=True, help="sweep seed")
+@click.option("--width", type=float, help="domain width, mm [100]")
+@click.option("--height", type=float, help="domain height, mm [100]")
+@click.option("--max-steps", type=int, help="stop each run after this many steps")
+@click.option("--config", "config_file", type=click.Path(path_type=Path), help="base TOML config")
+@click.option("--set", "sets", multiple=True, metavar="KEY=V1,V2",
+              help="another swept config key, e.g. --set noise.amplitude=0.02,0.05")
+@click.option("--workers", type=int, help="local worker processes [one per core]")
+@click.option("--scheduler", help="address of a running Dask scheduler, e.g. tcp://host:8786")
+@click.option("--out", type=click.Path(path_type=Path), default=Path("runs/sweep"),
+              show_default=True)
+@click.option("--quiet", "-q", is_flag=True)
+def sweep(phi, seeds, seed, width, height, max_steps, config_file, sets, workers, scheduler,
+          out, quiet) -> None:
+    """Run a grid of simulations over phi, seeds and other keys on Dask."""
+    options = {"domain.width_mm": width, "domain.height_mm": height,
+               "limits.max_steps": max_steps}
+    rows = _do_sweep(_sweep_grid(phi, sets), seeds, seed, options, config_file, workers,
+                     scheduler, out, quiet)
+    if any(r["status"] != "done" for r in rows):
+        sys.exit(1)
+
+
+@cli.group()
+def figure() -> None:
+    """The paper's figures: fig11 (Lambda against chi) and fig9 (patterns in time)."""
+
+
+@figure.command("fig11")
+@click.argument("sweep_dir", type=click.Path(path_type=Path))
+@click.option("--out", type=click.Path(path_type=Path), help="image [SWEEP_DIR/fig11.png]")
+def fig11(sweep_dir: Path, out: Path | None) -> None:
+    """Lambda against chi(phi) from a sweep, with the theory line and the fitted slope."""
+    fit = _fig11(sweep_dir, out or sweep_dir / "fig11.png")
+    click.echo(f"fitted slope {fit['slope_cm']:.4f} ± {fit['slope_stderr_cm']:.4f} cm "
+               f"(theory {fit['theory_slope_cm']:.4f} cm, ratio "
+               f"{fit['slope_cm'] / fit['theory_slope_cm']:.3f}) -> {out or sweep_dir / 'fig11.png'}")
+
+
+def _fig11(sweep_dir: Path, out: Path) -> dict[str, float]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .analysis import lambda_by_phi
+    from .plotting import figure_fig11
+    from .sweep import read_results
+
+    try:
+        rows = read_results(sweep_dir)
+    except FileNotFoundError:
+        raise UserError(f"{sweep_dir}: no results.csv (run `fingers sweep --out {sweep_dir}`)")
+    points = lambda_by_phi(rows)
+    if len(points) < 2:
+        raise UserError(f"{sweep_dir}: need finished runs at two or more phi values")
+    a_mm2 = Config.build().model.a_mm2
+    fig, fit = figure_fig11(points, a_mm2)
+    fig.savefig(out, dpi=150)
+    plt.close(fig)
+    json_path = out.with_suffix(".json")
+    json_path.write_text(json.dumps({"points": points, **fit}, indent=2) + "\n")
+    return fit
+
+
+@figure.command("fig9")
+@click.argument("sweep_dir", required=False, type=click.Path(path_type=Path))
+@click.option("--out", type=click.Path(path_type=Path), help="image [fig9.png in the run dir]")
+@click.option("--columns", type=click.IntRange(2, 8), default=4, show_default=True)
+def fig9(sweep_dir: Path | None, out: Path | None, columns: int) -> None:
+    """Rows phi = 0.1, 0.3, 0.5 of patterns in time (runs them if no SWEEP_DIR)."""
+    path = _fig9(sweep_dir, out, columns)
+    click.echo(str(path))
+
+
+def _fig9(sweep_dir: Path | None, out: Path | None, columns: int) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .plotting import figure_fig9
+    from .sweep import read_results
+
+    wanted = (0.1, 0.3, 0.5)
+    dirs = []
+    if sweep_dir is not None:
+        rows = read_results(sweep_dir)
+        for phi in wanted:
+            match = [r for r in rows if r["status"] == "done" and abs(float(r["phi"]) - phi) < 1e-9]
+            if match:
+                first = min(match, key=lambda r: int(r["seed_index"]))
+                dirs.append(sweep_dir / first["run"])
+        if not dirs:
+            raise UserError(f"{sweep_dir}: no finished runs at phi = 0.1, 0.3 or 0.5")
+        base = sweep_dir
+    else:
+        base = Path("runs/fig9")
+        for phi in wanted:
+            cfg = Config.build(phi=phi, name=f"fig9-phi{phi:g}")
+            d = base / cfg.run_name
+            if not (d / "summary.json").exists():
+                runner.run_to_directory(cfg, d)
+            dirs.append(d)
+    fig = figure_fig9([storage.open_run(d) for d in dirs], columns)
+    out = out or base / "fig9.png"
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+    return out
+
+
+@cli.command()
+@click.option("--out", type=click.Path(path_type=Path), default=Path("runs/reproduce"),
+              show_default=True)
+@click.option("--seeds", type=int, default=3, show_default=True)
+@click.option("--workers", type=int, help="local worker processes [one per core]")
+@click.option("--scheduler", help="address of a running Dask scheduler")
+def reproduce(out: Path, seeds: int, workers: int | None, scheduler: str | None) -> None:
+    """The paper's Fig. 11 and Fig. 9: phi = 0.1 ... 0.5 x seeds on 100 x 100 mm."""
+    grid = {"phi": [0.1, 0.2, 0.3, 0.4, 0.5]}
+    _do_sweep(grid, seeds, 0, {}, None, workers, scheduler, out, False)
+    fit = _fig11(out, out / "fig11.png")
+    click.echo(f"Fig. 11: fitted slope {fit['slope_cm']:.4f} ± {fit['slope_stderr_cm']:.4f} cm "
+               f"(paper 0.38 cm, theory {fit['theory_slope_cm']:.4f} cm) -> {out / 'fig11.png'}")
+    click.echo(f"Fig. 9: {_fig9(out, out / 'fig9.png', 4)}")
+
+
+@cli.command()
+@click.argument("data", type=click.Path(path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="print JSON")
+def calibrate(data: Path, as_json: bool) -> None:
+    """Fit Lambda = s chi(phi) to measured (phi, lambda_mm) pairs; A = (s/2)^2."""
+    import csv
+
+    from .analysis import calibrate as fit
+
+    try:
+        with open(data, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except OSError as err:
+        raise UserError(f"{data}: {err.strerror}") from None
+    if not rows or "phi" not in rows[0] or "lambda_mm" not in rows[0]:
+        raise UserError(f"{data}: needs a header with columns phi and lambda_mm")
+    try:
+        phi = [float(r["phi"]) for r in rows]
+        lam = [float(r["lambda_mm"]) for r in rows]
+    except (TypeError, ValueError):
+        raise UserError(f"{data}: phi and lambda_mm must be numbers on every row") from None
+    bad = [p for p in phi if not 0 < p < 1]
+    if bad:
+        raise UserError(f"{data}: phi = {bad[0]:g} outside the allowed range 0 < phi < 1")
+    if len(phi) < 2:
+        raise UserError(f"{data}: need at least two rows")
+    result = fit(phi, lam)
+    if as_json:
+        click.echo(json.dumps(result, indent=2))
+        return
+    click.echo(f"n       {result['n']}\nslope   {result['slope_mm']:.4f} ± "
+               f"{result['slope_stderr_mm']:.4f} mm\nA       {result['A_mm2']:.4f} ± "
+               f"{result['A_stderr_mm2']:.4f} mm2")
 
 
 @cli.command()

@@ -181,3 +181,54 @@ def write_movie(run, path, fps: int = 10, max_pixels: int = 720) -> int:
             writer.append_data((img * 255).astype(np.uint8))
             frames += 1
     return frames
+
+
+# --------------------------------------------------------------------------
+# the paper's figures
+
+
+def figure_fig11(points: list[dict], a_mm2: float):
+    """Lambda against chi(phi): one point per phi (mean, std over seeds), the
+    theory line of slope 2 sqrt(A) and the fitted slope. Returns (fig, fit)."""
+    import matplotlib.pyplot as plt
+
+    from .analysis import slope_through_origin
+    from .theory import chi
+
+    x = np.array([chi(p["phi"]) for p in points])
+    y = np.array([p["lambda_mm"] for p in points]) / 10.0  # cm, as in the paper
+    err = np.array([p["lambda_std_mm"] for p in points]) / 10.0
+    slope, slope_err = slope_through_origin(x, y)
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    ax.errorbar(x, y, yerr=err, fmt="o", capsize=3, label="simulation (mean ± std over seeds)")
+    xs = np.linspace(0, max(6.0, x.max() * 1.1), 50)
+    theory_slope = 2 * np.sqrt(a_mm2) / 10.0
+    ax.plot(xs, theory_slope * xs, "k--", label=f"theory, slope 2 sqrt(A) = {theory_slope:.3f} cm")
+    ax.plot(xs, slope * xs, "-", color="tab:red",
+            label=f"fit, slope {slope:.3f} ± {slope_err:.3f} cm")
+    for p, xi, yi in zip(points, x, y):
+        ax.annotate(f"phi={p['phi']:g}", (xi, yi), textcoords="offset points", xytext=(5, -10),
+                    fontsize=7)
+    ax.set_xlabel("chi(phi)")
+    ax.set_ylabel("Lambda [cm]")
+    ax.set_xlim(0, xs[-1])
+    ax.set_ylim(0, None)
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    return fig, {"slope_cm": slope, "slope_stderr_cm": slope_err, "theory_slope_cm": theory_slope}
+
+
+def figure_fig9(runs: list, columns: int = 4):
+    """Rows of patterns in time (one row per run, e.g. phi = 0.1, 0.3, 0.5)."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(runs), columns, figsize=(2.6 * columns, 2.7 * len(runs)),
+                             squeeze=False)
+    for row, run in zip(axes, runs):
+        grid = run.config.numerics.grid_mm
+        for ax, k in zip(row, _pick_snapshots(len(run.snapshot_info), columns)):
+            snap = run.snapshot(k)
+            plot_pattern(snap.concentration, snap.air_mask, grid, ax=ax,
+                         title=f"phi = {run.config.phi:g}, t = {snap.time_s / 3600:.2f} h")
+    fig.tight_layout()
+    return fig

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import signal
 import sys
+import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -106,6 +107,9 @@ def _catch_signals():
     def handler(signum, frame):
         caught.append(signum)
 
+    if threading.current_thread() is not threading.main_thread():
+        yield caught  # e.g. a Dask worker thread: the worker handles signals
+        return
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield caught
