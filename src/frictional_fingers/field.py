@@ -8,8 +8,10 @@ cell (j, i) (row j along y, column i along x) has its centre at
   full packing (the SPEC's f: phi in the sediment, 1 in the compact front);
 * ``air[j, i]``: the fraction of the cell's area covered by the air, computed
   exactly from the chain polygon;
-* ``airmask[j, i]``: 1 once at least half of the cell is air. Such cells are
-  "inside the air": never candidates for a link. The mask only grows.
+* ``flags[j, i]`` (uint8): bit AIR once at least half of the cell is air
+  ("inside the air"), bit COMPACT once conc reaches 1. A cell with any flag
+  is never a link; flags are only ever set, so the link search reads one
+  byte per cell.
 
 The bead mass of a cell (mm^2 of compact beads) is conc * (1 - air) * dg^2.
 When the air sweeps part of a cell, ``air`` grows and the beads of that part,
@@ -25,6 +27,7 @@ from scipy.interpolate import RectBivariateSpline
 
 FULL = 1.0 - 1e-9  # a cell with conc >= FULL is compact: not a link
 AIR_MASK_FRACTION = 0.5  # a cell becomes "inside the air" at this air fraction
+AIR, COMPACT = 1, 2  # bits of flags
 
 
 def correlated_noise(
@@ -65,6 +68,40 @@ def sorted_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
     return offsets.astype(np.int64), d[keep][order].astype(np.float64)
 
 
+def direction_offsets(radius_cells: float, half_angle: float, nbins: int = 64):
+    """Link-search stencils, one per direction bin of the node's normal.
+
+    Bin b covers normal angles [-pi + 2 pi b / nbins, -pi + 2 pi (b + 1) / nbins).
+    Its list holds, sorted by distance as in :func:`sorted_offsets`, every
+    offset that can lie inside a sector of ``half_angle`` (rad) around such a
+    normal, widened by the largest angle under which the node's offset from
+    its cell centre (at most half a cell diagonal) can be seen. So a search
+    over a bin's list finds exactly what a search over all offsets finds.
+
+    Returns (offsets int64[M, 2], distance float64[M], starts int64[nbins + 1]).
+    """
+    offsets, dist = sorted_offsets(radius_cells)
+    if half_angle >= np.pi:
+        starts = np.zeros(nbins + 1, np.int64)
+        starts[1:] = len(dist)
+        return offsets, dist, starts  # every bin is the whole disc: share one list
+    angle = np.arctan2(offsets[:, 1], offsets[:, 0])
+    with np.errstate(divide="ignore"):
+        slack = np.where(dist > np.sqrt(0.5), np.arcsin(np.minimum(1.0, np.sqrt(0.5) / dist)),
+                         np.pi)
+    width = np.pi / nbins
+    parts_o, parts_d, starts = [], [], [0]
+    for b in range(nbins):
+        centre = -np.pi + (2 * b + 1) * width
+        diff = np.abs((angle - centre + np.pi) % (2 * np.pi) - np.pi)
+        keep = (diff <= half_angle + width + slack + 1e-9) | (dist == 0)
+        parts_o.append(offsets[keep])
+        parts_d.append(dist[keep])
+        starts.append(starts[-1] + int(keep.sum()))
+    return (np.concatenate(parts_o).astype(np.int64), np.concatenate(parts_d),
+            np.asarray(starts, np.int64))
+
+
 # --------------------------------------------------------------------------
 # exact area of a triangle inside a cell (Sutherland-Hodgman clipping)
 
@@ -73,22 +110,23 @@ def sorted_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
 def _clip(px, py, n, axis, bound, keep_greater, qx, qy):
     """Clip polygon (px, py)[:n] against x or y = bound; result in (qx, qy)."""
     m = 0
+    ax, ay = px[n - 1], py[n - 1]
+    va = ax if axis == 0 else ay
+    ina = va >= bound if keep_greater else va <= bound
     for k in range(n):
-        ax, ay = px[k], py[k]
-        bx, by = px[(k + 1) % n], py[(k + 1) % n]
-        va = ax if axis == 0 else ay
+        bx, by = px[k], py[k]
         vb = bx if axis == 0 else by
-        ina = va >= bound if keep_greater else va <= bound
         inb = vb >= bound if keep_greater else vb <= bound
-        if ina:
-            qx[m] = ax
-            qy[m] = ay
-            m += 1
         if ina != inb:
             f = (bound - va) / (vb - va)
             qx[m] = ax + f * (bx - ax)
             qy[m] = ay + f * (by - ay)
             m += 1
+        if inb:
+            qx[m] = bx
+            qy[m] = by
+            m += 1
+        ax, ay, va, ina = bx, by, vb, inb
     return m
 
 
@@ -97,17 +135,50 @@ def clipped_area(x0, y0, x1, y1, x2, y2, bx0, by0, bx1, by1, wx, wy, vx, vy):
     """Signed area of triangle (x0..y2) inside the box [bx0, bx1] x [by0, by1].
 
     Positive for a counter-clockwise triangle. wx, wy, vx, vy: scratch (>= 8).
+    Only the box sides that cut the triangle's bounding box are clipped.
     """
     wx[0], wy[0], wx[1], wy[1], wx[2], wy[2] = x0, y0, x1, y1, x2, y2
-    n = _clip(wx, wy, 3, 0, bx0, True, vx, vy)
-    n = _clip(vx, vy, n, 0, bx1, False, wx, wy)
-    n = _clip(wx, wy, n, 1, by0, True, vx, vy)
-    n = _clip(vx, vy, n, 1, by1, False, wx, wy)
+    n = 3
+    if min(x0, x1, x2) < bx0:
+        n = _clip(wx, wy, n, 0, bx0, True, vx, vy)
+        wx, vx = vx, wx
+        wy, vy = vy, wy
+    if max(x0, x1, x2) > bx1:
+        n = _clip(wx, wy, n, 0, bx1, False, vx, vy)
+        wx, vx = vx, wx
+        wy, vy = vy, wy
+    if min(y0, y1, y2) < by0:
+        n = _clip(wx, wy, n, 1, by0, True, vx, vy)
+        wx, vx = vx, wx
+        wy, vy = vy, wy
+    if max(y0, y1, y2) > by1:
+        n = _clip(wx, wy, n, 1, by1, False, vx, vy)
+        wx, vx = vx, wx
+        wy, vy = vy, wy
     area = 0.0
+    if n < 3:
+        return area
+    px, py = wx[n - 1], wy[n - 1]
     for k in range(n):
-        kk = (k + 1) % n
-        area += wx[k] * wy[kk] - wx[kk] * wy[k]
+        area += px * wy[k] - wx[k] * py
+        px, py = wx[k], wy[k]
     return 0.5 * area
+
+
+@njit(cache=True)
+def _accumulate(cells, dareas, count, flat, value):
+    """Add ``value`` to cell ``flat`` of the sparse accumulator; returns the count."""
+    k = count - 1
+    while k >= 0 and cells[k] != flat:  # recent cells first: the strip is local
+        k -= 1
+    if k < 0:
+        if count == cells.shape[0]:
+            raise ValueError("rasterize_triangle: accumulator full")
+        cells[count] = flat
+        dareas[count] = value
+        return count + 1
+    dareas[k] += value
+    return count
 
 
 @njit(cache=True)
@@ -118,30 +189,25 @@ def rasterize_triangle(x0, y0, x1, y1, x2, y2, dg, nx, ny, cells, dareas, count,
     of a cell's area) form a small sparse accumulator; returns the new count.
     Parts outside the grid are ignored.
     """
-    lo_i = max(int(np.floor(min(x0, x1, x2) / dg)), 0)
-    hi_i = min(int(np.floor(max(x0, x1, x2) / dg)), nx - 1)
-    lo_j = max(int(np.floor(min(y0, y1, y2) / dg)), 0)
-    hi_j = min(int(np.floor(max(y0, y1, y2) / dg)), ny - 1)
     inv = 1.0 / (dg * dg)
-    for j in range(lo_j, hi_j + 1):
-        for i in range(lo_i, hi_i + 1):
+    fi0 = int(np.floor(min(x0, x1, x2) / dg))
+    fi1 = int(np.floor(max(x0, x1, x2) / dg))
+    fj0 = int(np.floor(min(y0, y1, y2) / dg))
+    fj1 = int(np.floor(max(y0, y1, y2) / dg))
+    if fi0 == fi1 and fj0 == fj1:  # inside one cell: no clipping
+        if 0 <= fi0 < nx and 0 <= fj0 < ny:
+            a = 0.5 * ((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0))
+            if a != 0.0:
+                count = _accumulate(cells, dareas, count, fj0 * nx + fi0, a * inv)
+        return count
+    for j in range(max(fj0, 0), min(fj1, ny - 1) + 1):
+        for i in range(max(fi0, 0), min(fi1, nx - 1) + 1):
             a = clipped_area(
                 x0, y0, x1, y1, x2, y2, i * dg, j * dg, (i + 1) * dg, (j + 1) * dg,
                 scratch[0], scratch[1], scratch[2], scratch[3],
             )
-            if a == 0.0:
-                continue
-            flat = j * nx + i
-            k = 0
-            while k < count and cells[k] != flat:
-                k += 1
-            if k == count:
-                if count == cells.shape[0]:
-                    raise ValueError("rasterize_triangle: accumulator full")
-                cells[k] = flat
-                dareas[k] = 0.0
-                count += 1
-            dareas[k] += a * inv
+            if a != 0.0:
+                count = _accumulate(cells, dareas, count, j * nx + i, a * inv)
     return count
 
 
@@ -195,6 +261,45 @@ def _coverage_line(acc, x0, y0, x1, y1):
 
 
 @njit(cache=True)
+def rasterize_loop(xs, ys, n, dg, nx, ny, cells, dareas, count, buf):
+    """Add the signed area fraction of a closed loop (xs, ys)[:n] (mm) per cell.
+
+    Counter-clockwise loops count positive, and a cell covered by parts of
+    opposite orientation gets their difference, so for the loop "new path,
+    then old path reversed" of a step this is exactly the change of each
+    cell's air fraction. Works in a window over the loop's bounding box with
+    the accumulation scheme of :func:`_coverage_line`; ``buf`` is scratch of
+    at least (rows + 1) * (cols + 3) entries. Returns the new count, or -1 if
+    ``buf`` is too small. Cells outside the grid are ignored.
+    """
+    i0 = int(np.floor(xs[:n].min() / dg))
+    j0 = int(np.floor(ys[:n].min() / dg))
+    cols = int(np.floor(xs[:n].max() / dg)) - i0 + 3
+    rows = int(np.floor(ys[:n].max() / dg)) - j0 + 1
+    if rows * cols > buf.shape[0]:
+        return -1
+    acc = buf[: rows * cols].reshape((rows, cols))
+    acc[:, :] = 0.0
+    ox = i0 * dg
+    oy = j0 * dg
+    for k in range(n):
+        kk = k + 1 if k + 1 < n else 0
+        _coverage_line(acc, (xs[k] - ox) / dg, (ys[k] - oy) / dg, (xs[kk] - ox) / dg,
+                       (ys[kk] - oy) / dg)
+    for r in range(rows):
+        j = j0 + r
+        run = 0.0
+        for c in range(cols):
+            run += acc[r, c]
+            i = i0 + c
+            # |run| < 1e-13: rounding residue of the running sum (exactly 0 in
+            # exact arithmetic for a cell the loop does not touch)
+            if abs(run) > 1e-13 and 0 <= i < nx and 0 <= j < ny:
+                count = _accumulate(cells, dareas, count, j * nx + i, -run)
+    return count
+
+
+@njit(cache=True)
 def rasterize_polygon(xs, ys, dg, air):
     """Add the exact area fraction of a closed polygon (mm) to ``air[ny, nx]``.
 
@@ -219,54 +324,65 @@ def rasterize_polygon(xs, ys, dg, air):
 
 
 @njit(cache=True)
-def find_link(px, py, nrx, nry, conc, airmask, dg, offsets, offdist, lmax, cos_half):
+def find_link(px, py, nrx, nry, flags, dg, offsets, offdist, lmax, cos_half):
     """Nearest candidate cell with conc < 1 seen from a node (SPEC section 3).
 
     Candidates: cell centres within ``lmax`` (mm) of the node (px, py), inside
     the sector of half-angle acos(cos_half) around the unit normal (nrx, nry),
-    inside the grid and not inside the air. ``offsets``/``offdist`` are the
+    inside the grid and without flags (not air, not compact). ``offsets``/``offdist`` are the
     cell offsets sorted by centre distance (in cells), so the scan stops as
     soon as no further cell can be nearer. Ties go to the smaller flat index.
     Returns ``(flat index, distance mm)``, or ``(-1, inf)`` if there is none.
     """
-    ny, nx = conc.shape
+    ny, nx = flags.shape
     ci = int(np.floor(px / dg))
     cj = int(np.floor(py / dg))
     # distance from the node to the centre of its own cell bounds the error of
     # the centre-to-centre distances in offdist
     slack = np.hypot(px - (ci + 0.5) * dg, py - (cj + 0.5) * dg)
+    reach = int(lmax / dg) + 2
+    interior = reach <= ci < nx - reach and reach <= cj < ny - reach
+    flat_flags = flags.ravel()
+    centre = cj * nx + ci
     best = np.inf
     best_cell = -1
+    limit = lmax
     for k in range(offsets.shape[0]):
         lower = offdist[k] * dg - slack
-        if lower > best or lower > lmax:
+        if lower > limit:
             break
-        i = ci + offsets[k, 0]
-        j = cj + offsets[k, 1]
-        if i < 0 or j < 0 or i >= nx or j >= ny:
+        di = offsets[k, 0]
+        dj = offsets[k, 1]
+        if interior:
+            flat = centre + dj * nx + di
+        else:
+            i = ci + di
+            j = cj + dj
+            if i < 0 or j < 0 or i >= nx or j >= ny:
+                continue
+            flat = j * nx + i
+        if flat_flags[flat]:
             continue
-        if airmask[j, i] or conc[j, i] >= FULL:
-            continue
-        vx = (i + 0.5) * dg - px
-        vy = (j + 0.5) * dg - py
-        d = np.hypot(vx, vy)
+        vx = (ci + di + 0.5) * dg - px
+        vy = (cj + dj + 0.5) * dg - py
+        d = np.sqrt(vx * vx + vy * vy)
         if d > lmax or vx * nrx + vy * nry < d * cos_half:
             continue
-        flat = j * nx + i
         if d < best or (d == best and flat < best_cell):
             best = d
             best_cell = flat
+            limit = min(lmax, best)
     return best_cell, best
 
 
 @njit(cache=True)
-def find_any_cell(px, py, conc, airmask, dg):
+def find_any_cell(px, py, flags, dg):
     """Nearest non-full cell outside the air in any direction and at any range.
 
     The last resort of a deposit whose nodes have no link left, so that beads
     are never lost. Returns the flat index, or -1 if the grid is full.
     """
-    ny, nx = conc.shape
+    ny, nx = flags.shape
     ci = min(max(int(np.floor(px / dg)), 0), nx - 1)
     cj = min(max(int(np.floor(py / dg)), 0), ny - 1)
     best = np.inf
@@ -279,7 +395,7 @@ def find_any_cell(px, py, conc, airmask, dg):
                 continue
             step = 1 if (j == cj - r or j == cj + r) else 2 * r
             for i in range(ci - r, ci + r + 1, max(step, 1)):
-                if i < 0 or i >= nx or airmask[j, i] or conc[j, i] >= FULL:
+                if i < 0 or i >= nx or flags[j, i]:
                     continue
                 d = np.hypot((i + 0.5) * dg - px, (j + 0.5) * dg - py)
                 if d < best:
@@ -289,15 +405,23 @@ def find_any_cell(px, py, conc, airmask, dg):
 
 
 @njit(cache=True)
-def add_beads(conc, air, flat, mass):
+def add_beads(conc, air, flags, flat, mass):
     """Put up to ``mass`` (cell-area units) into cell ``flat``; return the rest."""
     free = 1.0 - air.flat[flat]
     cap = (1.0 - conc.flat[flat]) * free
     if mass >= cap:
         conc.flat[flat] = 1.0
+        flags.flat[flat] |= COMPACT
         return mass - cap
     conc.flat[flat] += mass / free
+    if conc.flat[flat] >= FULL:
+        flags.flat[flat] |= COMPACT
     return 0.0
+
+
+def initial_flags(conc: np.ndarray, air: np.ndarray) -> np.ndarray:
+    """flags of a field: AIR where air >= 1/2, COMPACT where conc >= FULL."""
+    return ((air >= AIR_MASK_FRACTION) * AIR + (conc >= FULL) * COMPACT).astype(np.uint8)
 
 
 def bead_mass(conc: np.ndarray, air: np.ndarray, dg: float) -> float:

@@ -20,14 +20,15 @@ from . import __version__, chain, stepper, theory
 from .analysis import polygon_area, polygon_perimeter, self_crossings
 from .chain import KEY, MOBILE, NEXT, PREV, STAGNANT, STATE, X, Y
 from .config import Config
-from .field import bead_mass, correlated_noise, rasterize_polygon, sorted_offsets
+from .field import (AIR, bead_mass, correlated_noise, direction_offsets, initial_flags,
+                    rasterize_polygon)
 from .laws import LAWS
 from .rng import new_state, uniform
 
 S = stepper  # slot names live in the stepper module
 # the arrays of the stepper's state tuple, in order
-STATE_ARRAYS = ("nf", "ni", "heap", "free", "cnt", "acc", "conc", "air", "airmask", "offsets",
-                "offdist", "prm", "iprm", "rng")
+STATE_ARRAYS = ("nf", "ni", "heap", "free", "cnt", "acc", "conc", "air", "flags", "offsets",
+                "offdist", "prm", "iprm", "rng", "offstart")
 
 
 class Simulation:
@@ -39,7 +40,7 @@ class Simulation:
         if _state is None:
             _state = self._initial_state()
         names = STATE_ARRAYS
-        self._st = tuple(_state[k] for k in names)
+        self._st = tuple(_state[k] for k in names) + stepper.scratch()
         self.rng_state = self._st[names.index("rng")]
         self.mass_initial = float(_state["mass_initial"])
         self.air_initial_mm2 = float(_state["air_initial_mm2"])
@@ -72,7 +73,6 @@ class Simulation:
         air = np.zeros((ny, nx))
         xy = self._initial_chain()
         rasterize_polygon(xy[:, 0].copy(), xy[:, 1].copy(), dg, air)
-        airmask = (air >= 0.5).astype(np.uint8)
         displaced = float(np.sum(conc * air))  # cell-area units
         if config.domain.initial_beads == "removed":
             displaced = 0.0
@@ -94,10 +94,11 @@ class Simulation:
         acc[S.A_AREA] = polygon_area(xy)
         acc[S.A_PERIM] = polygon_perimeter(xy)
         acc[S.A_PMIN] = np.nan
-        offsets, offdist = sorted_offsets(config.max_thickness / dg + 1.0)
+        offsets, offdist, offstart = direction_offsets(
+            config.max_thickness / dg + 1.0, np.radians(num.sector_deg) / 2.0)
         rng = new_state(seeds[1])
-        st = (nf, ni, heap, free, cnt, acc, conc, air, airmask, offsets, offdist,
-              self._float_params(), self._int_params(), rng)
+        st = (nf, ni, heap, free, cnt, acc, conc, air, initial_flags(conc, air), offsets, offdist,
+              self._float_params(), self._int_params(), rng, offstart) + stepper.scratch()
         if num.thickness_noise_mode != "per_evaluation":
             lnoise = num.thickness_noise * dg
             for node in ids:
@@ -105,7 +106,7 @@ class Simulation:
         stepper.initialize(st, ids, np.full(n, displaced / n))
         first = np.empty((1, len(stepper.SERIES)))
         stepper.record_row(st, first, 0)
-        state = dict(zip(STATE_ARRAYS, st))
+        state = dict(zip(STATE_ARRAYS, st[: len(STATE_ARRAYS)]))
         state.update(mass_initial=mass_initial, air_initial_mm2=float(acc[S.A_AREA]),
                      series=first)
         return state
@@ -293,7 +294,7 @@ class Simulation:
     @property
     def air_mask(self) -> np.ndarray:
         """True for cells inside the air (at least half covered)."""
-        return self._st[8].astype(bool)
+        return (self._st[8] & AIR) != 0
 
     @property
     def n_nodes(self) -> int:

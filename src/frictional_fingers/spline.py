@@ -17,18 +17,29 @@ from numba import njit
 def second_derivatives(t, v, n, m):
     """Not-a-knot second derivatives ``m[:n]`` of the spline through (t, v).
 
-    t must be strictly increasing and n >= 4. The two not-a-knot conditions are
-    eliminated, which leaves a tridiagonal system in m[1..n-2] (Thomas).
+    t must be strictly increasing and n >= 4.
+    """
+    solve_second_derivatives(t, v, v, n, m, np.empty(n), np.empty((5, n)))
+
+
+@njit(cache=True)
+def solve_second_derivatives(t, vx, vy, n, mx, my, work):
+    """Second derivatives of the not-a-knot splines through (t, vx) and (t, vy).
+
+    Both share the matrix, which is factored once. The two not-a-knot
+    conditions are eliminated, which leaves a tridiagonal system in
+    m[1..n-2] (Thomas algorithm). ``work``: scratch, shape (5, >= n).
     """
     h0 = t[1] - t[0]
     h1 = t[2] - t[1]
     hn2 = t[n - 1] - t[n - 2]  # last interval
     hn3 = t[n - 2] - t[n - 3]  # second-last interval
     k = n - 2  # unknowns m[1..n-2]
-    lo = np.empty(k)
-    di = np.empty(k)
-    up = np.empty(k)
-    rhs = np.empty(k)
+    lo = work[0]
+    di = work[1]
+    up = work[2]
+    rx = work[3]
+    ry = work[4]
     for r in range(k):
         i = r + 1
         ha = t[i] - t[i - 1]
@@ -36,23 +47,28 @@ def second_derivatives(t, v, n, m):
         lo[r] = ha
         di[r] = 2.0 * (ha + hb)
         up[r] = hb
-        rhs[r] = 6.0 * ((v[i + 1] - v[i]) / hb - (v[i] - v[i - 1]) / ha)
+        rx[r] = 6.0 * ((vx[i + 1] - vx[i]) / hb - (vx[i] - vx[i - 1]) / ha)
+        ry[r] = 6.0 * ((vy[i + 1] - vy[i]) / hb - (vy[i] - vy[i - 1]) / ha)
     # m0 = ((h0 + h1) m1 - h0 m2) / h1 folded into the first row
     di[0] += h0 * (h0 + h1) / h1
     up[0] -= h0 * h0 / h1
     # m[n-1] = ((hn3 + hn2) m[n-2] - hn2 m[n-3]) / hn3 folded into the last row
     di[k - 1] += hn2 * (hn3 + hn2) / hn3
     lo[k - 1] -= hn2 * hn2 / hn3
-    # Thomas algorithm
     for r in range(1, k):
         w = lo[r] / di[r - 1]
         di[r] -= w * up[r - 1]
-        rhs[r] -= w * rhs[r - 1]
-    m[k] = rhs[k - 1] / di[k - 1]
+        rx[r] -= w * rx[r - 1]
+        ry[r] -= w * ry[r - 1]
+    mx[k] = rx[k - 1] / di[k - 1]
+    my[k] = ry[k - 1] / di[k - 1]
     for r in range(k - 2, -1, -1):
-        m[r + 1] = (rhs[r] - up[r] * m[r + 2]) / di[r]
-    m[0] = ((h0 + h1) * m[1] - h0 * m[2]) / h1
-    m[n - 1] = ((hn3 + hn2) * m[n - 2] - hn2 * m[n - 3]) / hn3
+        mx[r + 1] = (rx[r] - up[r] * mx[r + 2]) / di[r]
+        my[r + 1] = (ry[r] - up[r] * my[r + 2]) / di[r]
+    mx[0] = ((h0 + h1) * mx[1] - h0 * mx[2]) / h1
+    my[0] = ((h0 + h1) * my[1] - h0 * my[2]) / h1
+    mx[n - 1] = ((hn3 + hn2) * mx[n - 2] - hn2 * mx[n - 3]) / hn3
+    my[n - 1] = ((hn3 + hn2) * my[n - 2] - hn2 * my[n - 3]) / hn3
 
 
 @njit(cache=True)
@@ -74,7 +90,9 @@ def chord_parameters(x, y, n, t):
     """Chord-length parameters t[:n] of the points (x, y), t[0] = 0."""
     t[0] = 0.0
     for i in range(1, n):
-        t[i] = t[i - 1] + np.hypot(x[i] - x[i - 1], y[i] - y[i - 1])
+        dx = x[i] - x[i - 1]
+        dy = y[i] - y[i - 1]
+        t[i] = t[i - 1] + np.sqrt(dx * dx + dy * dy)
 
 
 @njit(cache=True)
@@ -85,15 +103,20 @@ def curvature_at(x, y, n, c):
     which for a chain with the air on its left is the SPEC's sign convention
     (centre of curvature on the air side).
     """
-    t = np.empty(n)
-    mx = np.empty(n)
-    my = np.empty(n)
+    return curvature_with(x, y, n, c, np.empty((8, n)))
+
+
+@njit(cache=True)
+def curvature_with(x, y, n, c, work):
+    """:func:`curvature_at` with caller-provided scratch ``work[8, >= n]``."""
+    t = work[0]
+    mx = work[1]
+    my = work[2]
     chord_parameters(x, y, n, t)
-    second_derivatives(t, x, n, mx)
-    second_derivatives(t, y, n, my)
+    solve_second_derivatives(t, x, y, n, mx, my, work[3:])
     j = c if c < n - 1 else n - 2
     _, dx, ddx = evaluate(t, x, mx, j, t[c])
     _, dy, ddy = evaluate(t, y, my, j, t[c])
-    speed = np.hypot(dx, dy)
+    speed = np.sqrt(dx * dx + dy * dy)
     kappa = (dx * ddy - dy * ddx) / (speed * speed * speed)
     return kappa, dx / speed, dy / speed

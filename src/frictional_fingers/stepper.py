@@ -2,15 +2,18 @@
 
 All kernels take the state tuple ``st`` built by :mod:`.simulation`:
 
-    st = (nf, ni, heap, free, cnt, acc, conc, air, airmask,
-          offsets, offdist, prm, iprm, rng)
+    st = (nf, ni, heap, free, cnt, acc, conc, air, flags,
+          offsets, offdist, prm, iprm, rng, offstart, ws, wi)
 
 ``nf``/``ni``/``heap``/``free``: the chain (see :mod:`.chain`); ``cnt``
 (int64) and ``acc`` (float64): counters and running totals (slots C_* and
-A_* below); ``conc``/``air``/``airmask``: the bead field (see
-:mod:`.field`); ``offsets``/``offdist``: the link-search stencil; ``prm``
+A_* below); ``conc``/``air``/``flags``: the bead field (see
+:mod:`.field`); ``offsets``/``offdist``/``offstart``: the link-search stencil,
+one distance-sorted list per normal direction (see
+:func:`.field.direction_offsets`); ``prm``
 (float64) and ``iprm`` (int64): parameters (slots P_* and I_*); ``rng``: the
-xoshiro state. Every length is in mm.
+xoshiro state; ``ws``/``wi`` (float64/int64): scratch rows (slots W_*), so a
+step allocates nothing. Every length is in mm.
 
 Each step does work local to the moved segment: the queue holds a lower bound
 of every mobile node's threshold (a node's thickness only grows while its
@@ -27,10 +30,11 @@ from .chain import (
     DIST, FREE, HPOS, KAPPA, KEY, LINK, MOBILE, NEXT, NOISE, NX, NY, PREV, STAGNANT,
     STATE, X, Y, heap_remove, heap_set,
 )
-from .field import FULL, add_beads, find_any_cell, find_link, rasterize_triangle
+from .field import (AIR, COMPACT, FULL, add_beads, find_any_cell, find_link, rasterize_loop,
+                    rasterize_triangle)
 from .laws import threshold
 from .rng import uniform
-from .spline import curvature_at, evaluate, second_derivatives
+from .spline import curvature_with, evaluate, solve_second_derivatives
 
 # float parameters
 (P_SPACING, P_GRID, P_MOVE, P_STRETCH, P_A, P_LMAX, P_COS_HALF, P_LNOISE, P_WIDTH,
@@ -60,6 +64,22 @@ STOP_NAMES = {
     STOP_MAX_AREA: "max_air_area",
     STOP_SHORT: "chain_too_short",
 }
+# scratch rows of ws (float64) and wi (int64)
+(W_GX, W_GY, W_GWORK) = (0, 1, 2)  # gather + curvature work (8 rows)
+W_OX, W_OY, W_NX, W_NY, W_DAREA, W_MASS = 10, 11, 12, 13, 14, 15
+W_TARGET = 16  # t, px, py, mx, my of the target spline (5 rows) + work (5 rows)
+W_PLACE = 26  # ts, cum, xs, ys of the arc-length table (4 rows)
+W_CLIP = 30  # polygon clipping scratch (4 rows)
+W_LOOPX, W_LOOPY, W_WINDOW = 34, 35, 36  # swept loop and its coverage window
+N_WS, N_WI, WS_WIDTH = 37, 3, 4096
+WI_SEG, WI_CELLS, WI_IDS = 0, 1, 2
+
+
+def scratch() -> tuple[np.ndarray, np.ndarray]:
+    """Fresh scratch arrays (ws, wi) for a state tuple."""
+    return np.zeros((N_WS, WS_WIDTH)), np.zeros((N_WI, WS_WIDTH), np.int64)
+
+
 BOUNDARY = 2  # fixed nodes on each side of the moving segment used by the target spline
 SAMPLES = 16  # arc-length samples per target-spline interval
 
@@ -68,7 +88,7 @@ SAMPLES = 16  # arc-length samples per target-spline interval
 # node evaluation
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _gather(nf, ni, node, k, xs, ys):
     """Positions of node and its k neighbours on each side into xs, ys[:2k+1]."""
     xs[k] = nf[node, X]
@@ -84,21 +104,21 @@ def _gather(nf, ni, node, k, xs, ys):
         ys[k + r] = nf[q, Y]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def update_geometry(st, node):
     """Curvature and outward normal of ``node`` from its local spline."""
-    nf, ni = st[0], st[1]
+    nf, ni, ws = st[0], st[1], st[15]
     k = st[12][I_CURVE]
-    xs = np.empty(2 * k + 1)
-    ys = np.empty(2 * k + 1)
+    xs = ws[W_GX]
+    ys = ws[W_GY]
     _gather(nf, ni, node, k, xs, ys)
-    kappa, tx, ty = curvature_at(xs, ys, 2 * k + 1, k)
+    kappa, tx, ty = curvature_with(xs, ys, 2 * k + 1, k, ws[W_GWORK:W_GWORK + 8])
     nf[node, KAPPA] = kappa
     nf[node, NX] = ty
     nf[node, NY] = -tx
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def node_key(st, node):
     """The queue key of a node: its threshold, or a lower bound of it when the
     thickness noise is redrawn at every evaluation."""
@@ -111,7 +131,7 @@ def node_key(st, node):
                      prm[P_JANSSEN], prm[P_GRADIENT], prm[P_EX], prm[P_EY])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stagnate(st, node):
     """Mark ``node`` stagnant for the rest of the run."""
     nf, ni, heap, cnt = st[0], st[1], st[2], st[4]
@@ -121,12 +141,17 @@ def stagnate(st, node):
     cnt[C_STAGNANT] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def search_link(st, node):
     """Find the node's link from scratch; stagnate it if there is none."""
-    nf, ni, conc, airmask, offsets, offdist, prm = st[0], st[1], st[6], st[8], st[9], st[10], st[11]
-    cell, dist = find_link(nf[node, X], nf[node, Y], nf[node, NX], nf[node, NY], conc, airmask,
-                           prm[P_GRID], offsets, offdist, prm[P_LMAX], prm[P_COS_HALF])
+    nf, ni, flags, offsets, offdist, prm, offstart = (st[0], st[1], st[8], st[9], st[10], st[11],
+                                                      st[14])
+    nx, ny = nf[node, NX], nf[node, NY]
+    nbins = offstart.shape[0] - 1
+    b = int((np.arctan2(ny, nx) + np.pi) / (2 * np.pi) * nbins) % nbins
+    lo, hi = offstart[b], offstart[b + 1]
+    cell, dist = find_link(nf[node, X], nf[node, Y], nx, ny, flags, prm[P_GRID], offsets[lo:hi],
+                           offdist[lo:hi], prm[P_LMAX], prm[P_COS_HALF])
     if cell < 0:
         stagnate(st, node)
         return False
@@ -135,7 +160,7 @@ def search_link(st, node):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def link_is_current(st, node):
     """True if the stored link is still the node's link.
 
@@ -143,12 +168,12 @@ def link_is_current(st, node):
     neither full nor air is still the nearest candidate (the node's normal has
     not changed, or the node would have been re-evaluated).
     """
-    ni, conc, airmask = st[1], st[6], st[8]
+    ni, flags = st[1], st[8]
     cell = ni[node, LINK]
-    return cell >= 0 and airmask.flat[cell] == 0 and conc.flat[cell] < FULL
+    return cell >= 0 and flags.flat[cell] == 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def evaluate_node(st, node, geometry):
     """Re-evaluate a node (optionally its geometry too) and re-queue it."""
     nf, ni, heap, cnt = st[0], st[1], st[2], st[4]
@@ -156,11 +181,14 @@ def evaluate_node(st, node, geometry):
         return
     if geometry:
         update_geometry(st, node)
+    elif link_is_current(st, node):  # same geometry: a link still free is still nearest
+        heap_set(heap, nf, ni, cnt, C_HEAP, node, node_key(st, node))
+        return
     if search_link(st, node):
         heap_set(heap, nf, ni, cnt, C_HEAP, node, node_key(st, node))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _still_mobile(st, node):
     """Is ``node`` mobile now? Refreshes a stale link (raising its key)."""
     nf, ni, heap, cnt = st[0], st[1], st[2], st[4]
@@ -174,17 +202,22 @@ def _still_mobile(st, node):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _eligible(st, node):
     """Whole moving segment (node and I_HALF neighbours each side) mobile?"""
-    ni, h = st[1], st[12][I_HALF]
+    ni, flags, h = st[1], st[8], st[12][I_HALF]
+    flat = flags.ravel()
     p = node
     q = node
     for _ in range(h):
         p = ni[p, PREV]
         q = ni[q, NEXT]
-        if not _still_mobile(st, p) or not _still_mobile(st, q):
-            return False
+        for r in (p, q):
+            if ni[r, STATE] != MOBILE:
+                return False
+            cell = ni[r, LINK]
+            if (cell < 0 or flat[cell] != 0) and not _still_mobile(st, r):
+                return False
     return True
 
 
@@ -192,7 +225,7 @@ def _eligible(st, node):
 # picking the next segment
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _top_is_valid(st):
     """Check the queue's top node; fix its key or drop it if needed.
 
@@ -272,7 +305,7 @@ def deposit(st, nodes, masses, n):
     left turns stagnant and its rest goes to the other nodes, then, as a last
     resort that keeps mass exact, to the nearest free cell anywhere.
     """
-    nf, ni, cnt, conc, air, airmask, prm = st[0], st[1], st[4], st[6], st[7], st[8], st[11]
+    nf, ni, cnt, conc, air, flags, prm = st[0], st[1], st[4], st[6], st[7], st[8], st[11]
     rest = 0.0
     for sweep in range(2):
         for k in range(n):
@@ -285,7 +318,7 @@ def deposit(st, nodes, masses, n):
             while m > 0.0 and ni[node, STATE] == MOBILE:
                 if not link_is_current(st, node) and not search_link(st, node):
                     break
-                m = add_beads(conc, air, ni[node, LINK], m)
+                m = add_beads(conc, air, flags, ni[node, LINK], m)
             rest += m
             if sweep == 1 and rest == 0.0:
                 return
@@ -293,10 +326,10 @@ def deposit(st, nodes, masses, n):
         cnt[C_FALLBACK] += 1
         node = nodes[0]
         while rest > 0.0:
-            cell = find_any_cell(nf[node, X], nf[node, Y], conc, airmask, prm[P_GRID])
+            cell = find_any_cell(nf[node, X], nf[node, Y], flags, prm[P_GRID])
             if cell < 0:
                 return
-            rest = add_beads(conc, air, cell, rest)
+            rest = add_beads(conc, air, flags, cell, rest)
 
 
 @njit(cache=True)
@@ -307,7 +340,7 @@ def sweep_cells(st, cells, dareas, count, wx, wy, n_new, masses):
     (``masses``, cell-area units); cells the air left are refilled first, so
     their concentration is unchanged. Returns the bead mass moved.
     """
-    cnt, conc, air, airmask, dg = st[4], st[6], st[7], st[8], st[11][P_GRID]
+    cnt, conc, air, flags, dg = st[4], st[6], st[7], st[8], st[11][P_GRID]
     nx = conc.shape[1]
     taken = 0.0
     needed = 0.0
@@ -333,7 +366,7 @@ def sweep_cells(st, cells, dareas, count, wx, wy, n_new, masses):
             needed -= conc.flat[cell] * dareas[k]
         air.flat[cell] = new
         if new >= 0.5:
-            airmask.flat[cell] = 1
+            flags.flat[cell] |= AIR
     if needed > 0.0:
         if taken >= needed:
             scale = (taken - needed) / taken
@@ -352,6 +385,8 @@ def sweep_cells(st, cells, dareas, count, wx, wy, n_new, masses):
                     before = conc.flat[cell] * (1.0 - old)
                     after = before - share * conc.flat[cell] * dareas[k]
                     conc.flat[cell] = after / (1.0 - new)
+                    if conc.flat[cell] < FULL:
+                        flags.flat[cell] &= ~np.uint8(COMPACT)
     return taken
 
 
@@ -377,9 +412,12 @@ def _target_spline(st, seg, ox, oy, no):
         if r < h + 1:
             to_centre += c
     first, last = seg[0], seg[seg.shape[0] - 1]
-    t = np.empty(5)
-    px = np.empty(5)
-    py = np.empty(5)
+    ws = st[15]
+    t = ws[W_TARGET]
+    px = ws[W_TARGET + 1]
+    py = ws[W_TARGET + 2]
+    mx = ws[W_TARGET + 3]
+    my = ws[W_TARGET + 4]
     t[0] = 0.0
     t[1] = np.hypot(ox[0] - nf[first, X], oy[0] - nf[first, Y])
     t[2] = t[1] + stretch * to_centre
@@ -391,10 +429,7 @@ def _target_spline(st, seg, ox, oy, no):
     py[2] = nf[centre, Y] + prm[P_MOVE] * nf[centre, NY]
     px[3], py[3] = ox[no - 1], oy[no - 1]
     px[4], py[4] = nf[last, X], nf[last, Y]
-    mx = np.empty(5)
-    my = np.empty(5)
-    second_derivatives(t, px, 5, mx)
-    second_derivatives(t, py, 5, my)
+    solve_second_derivatives(t, px, py, 5, mx, my, ws[W_TARGET + 5:W_TARGET + 10])
     return t, px, py, mx, my
 
 
@@ -407,10 +442,11 @@ def _place_nodes(st, t, px, py, mx, my, wx, wy):
     """
     prm, iprm = st[11], st[12]
     ns = 2 * SAMPLES
-    ts = np.empty(ns + 1)
-    cum = np.empty(ns + 1)
-    xs = np.empty(ns + 1)
-    ys = np.empty(ns + 1)
+    ws = st[15]
+    ts = ws[W_PLACE]
+    cum = ws[W_PLACE + 1]
+    xs = ws[W_PLACE + 2]
+    ys = ws[W_PLACE + 3]
     for q in range(ns + 1):
         j = 1 if q < SAMPLES else 2
         ts[q] = t[1] + (t[2] - t[1]) * q / SAMPLES if q <= SAMPLES else (
@@ -438,19 +474,36 @@ def _place_nodes(st, t, px, py, mx, my, wx, wy):
 
 @njit(cache=True)
 def _rasterize_sweep(st, ox, oy, no, wx, wy, nw, cells, dareas):
-    """Triangulate the area between the old and new path; rasterize it.
+    """Per-cell change of the air fraction between the old and the new path.
 
-    The strip of triangles covers the closed loop new path -> old path
-    reversed, so its signed areas sum to the change of the air area.
-    Returns (cell count, signed area mm^2).
+    The closed loop "new path, then old path reversed" has signed area equal
+    to the change of the air area, and its signed coverage of each cell is the
+    change of that cell's air fraction. Returns (cell count, signed area mm^2).
     """
-    conc, dg = st[6], st[11][P_GRID]
+    conc, dg, ws = st[6], st[11][P_GRID], st[15]
     ny, nx = conc.shape
-    scratch = np.empty((4, 8))
+    lx = ws[W_LOOPX]
+    ly = ws[W_LOOPY]
+    n = 0
+    for b in range(nw):
+        lx[n], ly[n] = wx[b], wy[b]
+        n += 1
+    for a in range(no - 2, 0, -1):
+        lx[n], ly[n] = ox[a], oy[a]
+        n += 1
+    area = 0.0
+    px, py = lx[n - 1], ly[n - 1]
+    for k in range(n):
+        area += px * ly[k] - lx[k] * py
+        px, py = lx[k], ly[k]
+    count = rasterize_loop(lx, ly, n, dg, nx, ny, cells, dareas, 0, ws[W_WINDOW])
+    if count >= 0:
+        return count, 0.5 * area
+    # a loop too large for the window: a strip of triangles, clipped per cell
+    clip = ws[W_CLIP:W_CLIP + 4]
     a = 0
     b = 0
     count = 0
-    area = 0.0
     while a < no - 1 or b < nw - 1:
         if b == nw - 1 or (a < no - 1 and (a + 1) * (nw - 1) <= (b + 1) * (no - 1)):
             x0, y0, x1, y1, x2, y2 = wx[b], wy[b], ox[a + 1], oy[a + 1], ox[a], oy[a]
@@ -458,10 +511,9 @@ def _rasterize_sweep(st, ox, oy, no, wx, wy, nw, cells, dareas):
         else:
             x0, y0, x1, y1, x2, y2 = wx[b], wy[b], wx[b + 1], wy[b + 1], ox[a], oy[a]
             b += 1
-        area += 0.5 * ((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0))
         count = rasterize_triangle(x0, y0, x1, y1, x2, y2, dg, nx, ny, cells, dareas, count,
-                                   scratch)
-    return count, area
+                                   clip)
+    return count, 0.5 * area
 
 
 @njit(cache=True)
@@ -470,7 +522,7 @@ def _relink(st, seg, wx, wy, n):
     nf, ni, heap, free, cnt, iprm, rng = st[0], st[1], st[2], st[3], st[4], st[12], st[13]
     h = iprm[I_HALF]
     moving = 2 * h + 1
-    ids = np.empty(n, np.int64)
+    ids = st[16][WI_IDS, :n]
     for j in range(n):
         if j < moving:
             ids[j] = seg[BOUNDARY + j]
@@ -521,29 +573,31 @@ def step(st):
     if centre < 0:
         cnt[C_STOP] = STOP_STAGNANT
         return STOP_STAGNANT
+    ws, wi = st[15], st[16]
     # the segment i-5 .. i+5
-    seg = np.empty(2 * half + 1, np.int64)
+    seg = wi[WI_SEG, :2 * half + 1]
     seg[half] = centre
     for r in range(1, half + 1):
         seg[half - r] = ni[seg[half - r + 1], PREV]
         seg[half + r] = ni[seg[half + r - 1], NEXT]
     # old path: fixed node, the 2h+1 moving nodes, fixed node
     no = 2 * h + 3
-    ox = np.empty(no)
-    oy = np.empty(no)
+    ox = ws[W_OX]
+    oy = ws[W_OY]
     for r in range(no):
         ox[r] = nf[seg[BOUNDARY - 1 + r], X]
         oy[r] = nf[seg[BOUNDARY - 1 + r], Y]
     t, px, py, mx, my = _target_spline(st, seg, ox, oy, no)
-    wx = np.empty(iprm[I_MAX_NEW] + 2)
-    wy = np.empty(iprm[I_MAX_NEW] + 2)
+    wx = ws[W_NX]
+    wy = ws[W_NY]
     n = _place_nodes(st, t, px, py, mx, my, wx, wy)
     nw = n + 2
     # beads swept by the air
-    cells = np.empty(64 * (no + nw), np.int64)
-    dareas = np.empty(cells.shape[0])
+    cells = wi[WI_CELLS]
+    dareas = ws[W_DAREA]
     count, darea = _rasterize_sweep(st, ox, oy, no, wx, wy, nw, cells, dareas)
-    masses = np.zeros(n)
+    masses = ws[W_MASS, :n]
+    masses[:] = 0.0
     moved = sweep_cells(st, cells, dareas, count, wx, wy, n, masses)
     old_length = 0.0
     for r in range(no - 1):
