@@ -5,5 +5,7 @@ __version__ = "0.1.0"
 
 from .config import Config, ConfigError  # noqa: E402
 from .simulation import Result, Simulation, simulate  # noqa: E402
+from .storage import RunFileError, open_run  # noqa: E402
 
-__all__ = ["Config", "ConfigError", "Result", "Simulation", "simulate", "__version__"]
+__all__ = ["Config", "ConfigError", "Result", "RunFileError", "Simulation", "open_run",
+           "simulate", "__version__"]

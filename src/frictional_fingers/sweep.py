@@ -80,12 +80,10 @@ def run_point(config_toml: str, directory: str, seed_index: int, overrides: str)
                            "height_mm": config.domain.height_mm, "overrides": overrides}
     out = Path(directory)
     try:
-        existing = _existing(out, config)
-        if existing == "finished":
-            summary = json.loads((out / "summary.json").read_text())
-        elif existing == "resumable":
+        existing, summary = _existing(out, config)
+        if existing == "resumable":
             summary = runner.resume_directory(out)
-        else:
+        elif existing == "new":
             summary = runner.run_to_directory(config, out)
         row.update({k: summary.get(k) for k in COLUMNS if k in summary})
         row["status"] = "done"
@@ -93,29 +91,27 @@ def run_point(config_toml: str, directory: str, seed_index: int, overrides: str)
     except Exception as err:  # recorded, the sweep goes on
         row["status"] = "failed"
         row["error"] = f"{type(err).__name__}: {err}"
-        if out.exists():
+        if out.is_dir():
             (out / "error.txt").write_text(traceback.format_exc())
     return row
 
 
-def _existing(out: Path, config: Config) -> str:
-    """'finished', 'resumable' or 'new' for a run directory and its intended config."""
+def _existing(out: Path, config: Config) -> tuple[str, dict[str, Any] | None]:
+    """State of a run directory for its intended config: ('finished', summary),
+    ('resumable', None) or ('new', None)."""
     from .storage import RunFileError, open_run
 
     try:
         stored = Config.from_toml((out / "config.toml").read_text())
-    except Exception:
-        return "new"
-    if stored != config:
-        return "new"
-    if (out / "summary.json").exists():
-        return "finished"
-    try:
+        if stored != config:
+            return "new", None
         data = open_run(out)
+        if data.finished:
+            return "finished", data.summary
         data.checkpoint()
-    except RunFileError:
-        return "new"
-    return "finished" if data.finished else "resumable"
+    except (OSError, ValueError, RunFileError):
+        return "new", None
+    return "resumable", None
 
 
 def run_sweep(points: list[Point], out: Path, workers: int | None = None,

@@ -1,0 +1,124 @@
+"""The `fingers` command as a user runs it: outputs, errors and exit codes."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from frictional_fingers.cli import main
+
+SMALL = ["--width", "30", "--height", "30"]
+
+
+def run_cli(args, capsys):
+    """Call the CLI in-process; returns (exit code, stdout, stderr)."""
+    try:
+        main(args)
+        code = 0
+    except SystemExit as stop:
+        code = stop.code if isinstance(stop.code, int) else 1
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_run_writes_summary_and_pattern(tmp_path, capsys):
+    code, out, _ = run_cli(["run", "--phi", "0.3", "--seed", "2", *SMALL, "--out",
+                            str(tmp_path / "r")], capsys)
+    assert code == 0
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    keys = {"phi", "seed", "width_mm", "height_mm", "steps", "nodes", "air_area_mm2",
+            "perimeter_mm", "lambda_mm", "lambda_theory_mm", "mass_initial", "mass_final",
+            "mass_relative_drift", "wall_s", "steps_per_s", "stop_reason", "version"}
+    assert keys <= summary.keys()
+    assert summary["phi"] == 0.3 and summary["seed"] == 2 and summary["width_mm"] == 30
+    assert summary["mass_relative_drift"] < 1e-9
+    assert summary["stop_reason"] in ("edge", "all_stagnant")
+    png = (tmp_path / "r" / "pattern.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
+    assert "Lambda" in out
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--phi", "1.5"], ["phi", "1.5", "< 1"]),
+        (["--phi", "0"], ["phi", "> 0"]),
+        (["--seed", "-1"], ["seed", ">= 0"]),
+        (["--width", "3"], ["width_mm", "3"]),
+        (["--height", "-5"], ["height_mm", "> 0"]),
+        (["--max-steps", "-2"], ["max_steps", ">= 0"]),
+        (["--bogus"], ["--bogus"]),
+        (["--set", "nope=1"], ["nope", "unknown"]),
+        (["--set", "numerics.sector_deg=400"], ["sector_deg", "<= 360"]),
+        (["--phi", "abc"], ["phi", "abc"]),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(args, words, tmp_path, capsys):
+    code, _, err = run_cli(["run", *args, "--out", str(tmp_path / "x")], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+def test_theory_json_matches_table(capsys):
+    code, out, _ = run_cli(["theory", "--phi", "0.1,0.3", "--json"], capsys)
+    assert code == 0
+    rows = json.loads(out)
+    assert [r["phi"] for r in rows] == [0.1, 0.3]
+    assert rows[1]["lambda_mm"] == pytest.approx(5.34, abs=0.005)
+    assert set(rows[0]) == {"phi", "chi", "lambda_mm", "Lt_mm", "R_mm"}
+
+
+def test_theory_rejects_bad_phi(capsys):
+    code, _, err = run_cli(["theory", "--phi", "1.2"], capsys)
+    assert code == 2 and "0 < phi < 1" in err
+
+
+def test_config_prints_a_loadable_default(tmp_path, capsys):
+    code, out, _ = run_cli(["config"], capsys)
+    assert code == 0
+    path = tmp_path / "run.toml"
+    path.write_text(out.replace("phi = 0.3", "phi = 0.2"))
+    code, _, _ = run_cli(["run", "--config", str(path), "--max-steps", "50", "--out",
+                          str(tmp_path / "r"), "--quiet"], capsys)
+    assert code == 0
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["phi"] == 0.2 and summary["steps"] == 50
+
+
+def test_option_overrides_config_file(tmp_path, capsys):
+    path = tmp_path / "run.toml"
+    path.write_text("phi = 0.2\n[limits]\nmax_steps = 30\n")
+    code, _, _ = run_cli(["run", "--config", str(path), "--phi", "0.4", "--out",
+                          str(tmp_path / "r"), "-q"], capsys)
+    assert code == 0
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["phi"] == 0.4 and summary["steps"] == 30
+
+
+def test_bad_config_file_key(tmp_path, capsys):
+    path = tmp_path / "run.toml"
+    path.write_text("[noise]\namplitude = 2\n")
+    code, _, err = run_cli(["run", "--config", str(path), "--out", str(tmp_path / "r")], capsys)
+    assert code == 2 and "noise.amplitude" in err and "< 1" in err
+
+
+def test_existing_run_needs_force(tmp_path, capsys):
+    args = ["run", *SMALL, "--max-steps", "20", "--out", str(tmp_path / "r"), "-q"]
+    assert run_cli(args, capsys)[0] == 0
+    code, _, err = run_cli(args, capsys)
+    assert code == 2 and "resume" in err
+    assert run_cli([*args, "--force"], capsys)[0] == 0
+
+
+def test_console_script_entry_point(tmp_path):
+    """`fingers` as installed (the plain pip route) runs and exits 2 on bad input."""
+    exe = [sys.executable, "-c", "from frictional_fingers.cli import main; main()"]
+    ok = subprocess.run([*exe, "theory", "--phi", "0.3"], capture_output=True, text=True)
+    assert ok.returncode == 0 and "5.340" in ok.stdout
+    bad = subprocess.run([*exe, "run", "--phi", "2"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr

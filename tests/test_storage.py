@@ -1,0 +1,236 @@
+"""Run files: layout, reopening, checkpoints, resume bit for bit, signals, damage."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from frictional_fingers import Config, RunFileError, Simulation, open_run
+from frictional_fingers.runner import resume_directory, run_to_directory
+from frictional_fingers.stepper import SERIES
+
+
+def small(**kw):
+    base = {"domain.width_mm": 36, "domain.height_mm": 36, "output.snapshot_every_air_mm2": 20.0}
+    base.update(kw)
+    return Config.build(phi=0.3, seed=5, **base)
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    summary = run_to_directory(small(), out)
+    return out, summary
+
+
+def test_layout(finished):
+    out, summary = finished
+    with h5py.File(out / "run.h5", "r") as f:
+        assert f.attrs["format"] == "frictional-fingers run"
+        assert Config.from_toml(f.attrs["config"]) == small()
+        versions = json.loads(f.attrs["versions"])
+        assert {"numpy", "numba", "h5py", "frictional_fingers"} <= versions.keys()
+        assert set(f["series"]) == set(SERIES)
+        snaps = sorted(f["snapshots"])
+        assert snaps[0] == "000000"
+        g = f["snapshots"][snaps[-1]]
+        assert {"chain_xy", "node_state", "concentration", "air_fraction"} <= set(g)
+        assert g["concentration"].compression == "gzip"
+        assert "checkpoint" in f
+        assert json.loads(f.attrs["summary"])["steps"] == summary["steps"]
+
+
+def test_reopen_series_and_snapshots(finished):
+    out, summary = finished
+    run = open_run(out)
+    s = run.series
+    assert s["step"][0] == 0 and s["step"][-1] == summary["steps"]
+    assert np.all(np.diff(s["step"]) > 0)
+    # every 10th step recorded plus the last
+    assert len(s["step"]) == summary["steps"] // 10 + 1 + (summary["steps"] % 10 != 0)
+    np.testing.assert_allclose(s["air_area_mm2"][-1], summary["air_area_mm2"], rtol=1e-9)
+    np.testing.assert_allclose(s["lambda_mm"][-1], summary["lambda_mm"], rtol=1e-9)
+    assert np.all(np.isfinite(s["p_min_mm"][1:]))
+    # snapshots every 20 mm^2 of air, first at the start, last at the end
+    areas = [info["air_area_mm2"] for info in run.snapshot_info]
+    assert areas[0] == pytest.approx(s["air_area_mm2"][0])
+    assert run.snapshot_info[-1]["step"] == summary["steps"]
+    assert len(areas) >= (areas[-1] - areas[0]) // 20
+    last = run.snapshot(-1)
+    assert last.chain_xy.shape == (summary["nodes"], 2)
+    assert last.concentration.shape == last.air_fraction.shape
+
+
+@pytest.mark.parametrize("stops", [[1], [700, 2300], [1500, 1501, 4000]])
+def test_resume_from_checkpoints_is_bit_identical(tmp_path, stops):
+    """Stop at several points, write a checkpoint, reopen it, resume: the final
+    chain, field and series equal the uninterrupted run exactly."""
+    config = small(**{"output.snapshot_every_air_mm2": None})
+    whole = Simulation(config)
+    whole.run()
+    state = Simulation(config).state()
+    for stop in stops:
+        sim = Simulation.from_state(config, state)
+        sim.step(stop - sim.steps)
+        state = sim.state()
+    resumed = Simulation.from_state(config, state)
+    resumed.run()
+    assert resumed.steps == whole.steps
+    assert np.array_equal(resumed.chain_xy, whole.chain_xy)
+    assert np.array_equal(resumed.concentration, whole.concentration)
+    assert np.array_equal(resumed.air_fraction, whole.air_fraction)
+    assert np.array_equal(resumed.series_array(), whole.series_array(), equal_nan=True)
+    assert np.array_equal(resumed.rng_state, whole.rng_state)
+
+
+SCRIPT = """
+import sys
+from pathlib import Path
+from frictional_fingers import Config
+from frictional_fingers.runner import Interrupted, run_to_directory
+cfg = Config.build(phi=0.1, seed=3, **{"domain.width_mm": 150, "domain.height_mm": 150,
+                                      "output.checkpoint_every_s": 0.2})
+try:
+    run_to_directory(cfg, Path(sys.argv[1]))
+except Interrupted as stop:
+    print("interrupted", stop.signum)
+    sys.exit(130)
+"""
+
+
+def _start(out):
+    proc = subprocess.Popen([sys.executable, "-c", SCRIPT, str(out)], stdout=subprocess.PIPE,
+                            text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline:  # wait until it has checkpointed past the start
+        try:
+            if open_run(out).series["step"][-1] > 2000:
+                return proc
+        except (RunFileError, OSError, KeyError, IndexError):
+            pass
+        time.sleep(0.2)
+    proc.kill()
+    raise AssertionError("the run did not start")
+
+
+def test_sigint_leaves_resumable_file_equal_to_uninterrupted(tmp_path):
+    out = tmp_path / "r"
+    proc = _start(out)
+    proc.send_signal(signal.SIGINT)
+    stdout, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "interrupted 2" in stdout
+    run = open_run(out)
+    assert not run.finished
+    at_stop = int(run.series["step"][-1])
+    summary = resume_directory(out)
+    assert summary["steps"] > at_stop
+    whole = tmp_path / "w"
+    cfg = Config.from_toml(open_run(out).attrs["config"])
+    ref = run_to_directory(cfg, whole)
+    a, b = open_run(out), open_run(whole)
+    assert ref["steps"] == summary["steps"]
+    assert np.array_equal(a.snapshot(-1).chain_xy, b.snapshot(-1).chain_xy)
+    assert np.array_equal(a.snapshot(-1).concentration, b.snapshot(-1).concentration)
+    assert len(a.snapshot_info) == len(b.snapshot_info)
+    for key in a.series:
+        assert np.array_equal(a.series[key], b.series[key], equal_nan=True), key
+
+
+def test_sigkill_loses_only_work_since_checkpoint(tmp_path):
+    out = tmp_path / "r"
+    proc = _start(out)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    run = open_run(out)  # still opens
+    state, _ = run.checkpoint()
+    assert state["cnt"][0] == run.series["step"][-1] > 2000
+    resume_directory(out)
+    assert open_run(out).finished
+
+
+def test_corrupted_and_truncated_files_give_clear_errors(finished, tmp_path):
+    out, _ = finished
+    data = (out / "run.h5").read_bytes()
+    bad = tmp_path / "trunc"
+    bad.mkdir()
+    (bad / "run.h5").write_bytes(data[: len(data) // 3])
+    with pytest.raises(RunFileError, match="run file"):
+        open_run(bad)
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "run.h5").write_bytes(b"not an hdf5 file" * 100)
+    with pytest.raises(RunFileError):
+        open_run(junk)
+    with pytest.raises(RunFileError, match="no such run file"):
+        open_run(tmp_path / "missing")
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f.attrs["format"] = "something else"
+    with pytest.raises(RunFileError, match="not a frictional-fingers run file"):
+        open_run(other)
+
+
+def test_cli_errors_for_damaged_run(finished, tmp_path, capsys):
+    from frictional_fingers.cli import main
+
+    out, _ = finished
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "run.h5").write_bytes((out / "run.h5").read_bytes()[:4000])
+    for cmd in (["resume", str(bad)], ["plot", str(bad)], ["movie", str(bad)]):
+        with pytest.raises(SystemExit) as stop:
+            main(cmd)
+        assert stop.value.code == 2
+        err = capsys.readouterr().err
+        assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_plot_and_movie_files(finished, tmp_path, capsys):
+    from frictional_fingers.cli import main
+
+    out, _ = finished
+    n = len(open_run(out).snapshot_info)
+    main(["plot", str(out), "--out", str(tmp_path), "--count", "3"])
+    for name in ("snapshots", "pressure", "lambda"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 5000
+    main(["movie", str(out), "--out", str(tmp_path / "g.mp4")])
+    main(["movie", str(out), "--gif", "--out", str(tmp_path / "g.gif")])
+    assert f"({n} frames)" in capsys.readouterr().out
+    import imageio.v2 as imageio
+
+    assert len(imageio.mimread(tmp_path / "g.gif")) == n
+    reader = imageio.get_reader(tmp_path / "g.mp4")
+    assert reader.count_frames() == n
+    reader.close()
+
+
+def test_resume_of_finished_run_is_refused(finished, capsys):
+    from frictional_fingers.cli import main
+
+    out, _ = finished
+    with pytest.raises(SystemExit) as stop:
+        main(["resume", str(out)])
+    assert stop.value.code == 2 and "finished" in capsys.readouterr().err
+
+
+def test_run_file_does_not_grow_with_checkpoints(tmp_path):
+    """Rewriting the checkpoint reuses its space (no growth per checkpoint)."""
+    from frictional_fingers.storage import RunWriter
+
+    config = small(**{"output.snapshot_every_air_mm2": None})
+    sim = Simulation(config)
+    writer = RunWriter(tmp_path / "run.h5")
+    writer.create(config)
+    sizes = []
+    for _ in range(4):
+        sim.step(200)
+        writer.write(sim, [], {})
+        sizes.append(os.path.getsize(tmp_path / "run.h5"))
+    assert sizes[-1] - sizes[1] < 200_000  # only the series rows grow

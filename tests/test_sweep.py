@@ -1,0 +1,210 @@
+"""Sweeps: grid expansion, seeds, skip/redo, failures, and a real Dask cluster
+(scheduler and workers as separate processes on loopback)."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from frictional_fingers import Config, simulate
+from frictional_fingers.analysis import calibrate, lambda_by_phi
+from frictional_fingers.sweep import expand, read_results, run_seed, run_sweep
+from frictional_fingers.theory import characteristic_length
+
+BASE = {"domain.width_mm": 24, "domain.height_mm": 24}
+
+
+def test_expand_grid_and_seeds():
+    base = Config.build(**BASE)
+    points = expand(base, {"phi": [0.2, 0.4], "noise.amplitude": [0.0, 0.02]}, 3, 7)
+    assert len(points) == 12
+    assert len({p.name for p in points}) == 12
+    seeds = {p.config.seed for p in points}
+    assert seeds == {run_seed(7, k) for k in range(3)}  # same seeds at every grid point
+    assert {p.config.noise.amplitude for p in points} == {0.0, 0.02}
+    assert run_seed(7, 0) != run_seed(8, 0)
+
+
+def test_local_sweep_rows_skip_and_failures(tmp_path):
+    base = Config.build(**BASE)
+    points = expand(base, {"phi": [0.2, 0.4]}, 2, 0)
+    rows = run_sweep(points, tmp_path, workers=2)
+    assert [r["status"] for r in rows] == ["done"] * 4
+    table = read_results(tmp_path)
+    assert len(table) == 4 and {"run", "phi", "seed", "lambda_mm", "stop_reason"} <= set(table[0])
+    # a run in a sweep equals the same run alone
+    alone = simulate(points[1].config)
+    assert float(table[1]["lambda_mm"]) == pytest.approx(alone.lambda_mm, rel=1e-12)
+    # re-running skips finished runs (their files are untouched)
+    mtime = os.path.getmtime(tmp_path / points[0].name / "run.h5")
+    (tmp_path / points[3].name / "run.h5").unlink()  # a lost run is redone
+    rows2 = run_sweep(points, tmp_path, workers=1)
+    assert os.path.getmtime(tmp_path / points[0].name / "run.h5") == mtime
+    assert (tmp_path / points[3].name / "run.h5").exists()
+    assert [r["lambda_mm"] for r in rows2] == [r["lambda_mm"] for r in rows]
+
+
+def test_unfinished_run_is_resumed(tmp_path):
+    from frictional_fingers.runner import run_to_directory
+
+    base = Config.build(**BASE)
+    (point,) = expand(base, {"phi": [0.3]}, 1, 0)
+    ref = run_to_directory(point.config, tmp_path / "ref")
+    # an interrupted run: the file holds a checkpoint part way
+    from frictional_fingers import Simulation
+    from frictional_fingers.storage import RunWriter
+
+    out = tmp_path / "sweep" / point.name
+    out.mkdir(parents=True)
+    (out / "config.toml").write_text(point.config.to_toml())
+    sim = Simulation(point.config)
+    sim.step(ref["steps"] // 2)
+    writer = RunWriter(out / "run.h5")
+    writer.create(point.config)
+    writer.write(sim, [], {})
+    (row,) = run_sweep([point], tmp_path / "sweep", workers=1)
+    assert row["status"] == "done" and row["steps"] == ref["steps"]
+    assert float(row["lambda_mm"]) == pytest.approx(ref["lambda_mm"], rel=1e-12)
+
+
+def test_failing_run_is_recorded_and_sweep_goes_on(tmp_path):
+    base = Config.build(**BASE)
+    points = expand(base, {"phi": [0.3]}, 2, 0)
+    # make one run directory unwritable as a directory: a file in its place
+    (tmp_path / points[0].name).write_text("not a directory")
+    rows = run_sweep(points, tmp_path, workers=1)
+    assert rows[0]["status"] == "failed" and rows[0]["error"]
+    assert rows[1]["status"] == "done"
+    assert read_results(tmp_path)[0]["status"] == "failed"
+
+
+def _wait_for(path, timeout=60):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if path.exists() and path.stat().st_size > 0:
+            try:
+                return json.loads(path.read_text())
+            except json.JSONDecodeError:
+                pass
+        time.sleep(0.2)
+    raise AssertionError(f"{path} did not appear")
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """A `dask scheduler` and two `dask worker` processes on loopback."""
+    dask = os.path.join(os.path.dirname(sys.executable), "dask")
+    sched_file = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0",
+                               "--no-dashboard", "--scheduler-file", str(sched_file)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    address = _wait_for(sched_file)["address"]
+    workers = [subprocess.Popen([dask, "worker", address, "--nthreads", "1", "--nworkers", "1",
+                                 "--no-dashboard", "--host", "127.0.0.1"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                start_new_session=True) for _ in range(2)]
+    procs += workers
+    from dask.distributed import Client
+
+    with Client(address, timeout="30s") as c:
+        c.wait_for_workers(2, timeout=60)
+    yield address, workers
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+    for p in procs:
+        try:
+            p.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def test_sweep_through_scheduler_cli(cluster, tmp_path, capsys):
+    from frictional_fingers.cli import main
+
+    address, _ = cluster
+    main(["sweep", "--phi", "0.2,0.4", "--seeds", "2", "--width", "24", "--height", "24",
+          "--scheduler", address, "--out", str(tmp_path / "s"), "-q"])
+    rows = read_results(tmp_path / "s")
+    assert [r["status"] for r in rows] == ["done"] * 4
+
+
+def test_sweep_survives_a_killed_worker(cluster, tmp_path):
+    address, workers = cluster
+    base = Config.build(**{"domain.width_mm": 50, "domain.height_mm": 50})
+    points = expand(base, {"phi": [0.15, 0.25]}, 3, 1)
+    killed = []
+
+    def kill_one(row, done, total):
+        if not killed:  # after the first result, kill a worker while others run
+            os.killpg(workers[0].pid, signal.SIGKILL)
+            killed.append(True)
+
+    rows = run_sweep(points, tmp_path, scheduler=address, on_result=kill_one)
+    assert killed
+    assert [r["status"] for r in rows] == ["done"] * 6
+    for p in points:
+        assert (tmp_path / p.name / "summary.json").exists()
+
+
+def test_calibration_recovers_known_a():
+    """Synthetic data with a known A and 3% noise: the fit finds A within its
+    standard error (a 2.5-sigma band: fails by chance with probability ~1%)."""
+    rng = np.random.default_rng(11)
+    a_true = 2.7
+    phi = np.repeat([0.1, 0.2, 0.3, 0.4, 0.5], 4)
+    lam = characteristic_length(phi, a_true) * (1 + 0.03 * rng.standard_normal(phi.size))
+    fit = calibrate(phi, lam)
+    assert fit["n"] == 20
+    assert abs(fit["A_mm2"] - a_true) < 2.5 * fit["A_stderr_mm2"]
+    assert fit["A_stderr_mm2"] < 0.05 * a_true
+    exact = calibrate(phi, characteristic_length(phi, a_true))
+    assert exact["A_mm2"] == pytest.approx(a_true, rel=1e-12)
+    assert exact["A_stderr_mm2"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_calibrate_cli(tmp_path, capsys):
+    from frictional_fingers.cli import main
+
+    path = tmp_path / "data.csv"
+    phi = [0.1, 0.3, 0.5]
+    lines = ["phi,lambda_mm,other"] + [f"{p},{characteristic_length(p, 3.0)},x" for p in phi]
+    path.write_text("\n".join(lines) + "\n")
+    main(["calibrate", str(path), "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) >= {"slope_mm", "A_mm2", "A_stderr_mm2", "n"}
+    assert out["A_mm2"] == pytest.approx(3.0, rel=1e-9) and out["n"] == 3
+    path.write_text("phi,width\n0.1,3\n")
+    with pytest.raises(SystemExit) as stop:
+        main(["calibrate", str(path)])
+    assert stop.value.code == 2
+
+
+def test_lambda_by_phi_and_fig11(tmp_path, capsys):
+    from frictional_fingers.cli import main
+
+    rows = [{"phi": "0.2", "lambda_mm": "7.0", "status": "done"},
+            {"phi": "0.2", "lambda_mm": "7.4", "status": "done"},
+            {"phi": "0.4", "lambda_mm": "4.0", "status": "done"},
+            {"phi": "0.4", "lambda_mm": "", "status": "failed"}]
+    pts = lambda_by_phi(rows)
+    assert pts[0]["lambda_mm"] == pytest.approx(7.2) and pts[0]["n"] == 2
+    assert pts[0]["lambda_std_mm"] == pytest.approx(np.std([7.0, 7.4], ddof=1))
+    assert pts[1]["n"] == 1
+    from frictional_fingers.sweep import write_results
+
+    write_results(tmp_path, [{**r, "run": f"r{k}"} for k, r in enumerate(rows)])
+    main(["figure", "fig11", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert "fitted slope" in out and (tmp_path / "fig11.png").stat().st_size > 5000
+    fit = json.loads((tmp_path / "fig11.json").read_text())
+    from frictional_fingers.theory import chi
+
+    x = chi(np.array([0.2, 0.4]))
+    y = np.array([0.72, 0.40])
+    assert fit["slope_cm"] == pytest.approx(float(x @ y / (x @ x)), rel=1e-9)
