@@ -150,7 +150,8 @@ def test_sigkill_loses_only_work_since_checkpoint(tmp_path):
     proc.wait(timeout=30)
     run = open_run(out)  # still opens
     state, _ = run.checkpoint()
-    assert state["cnt"][0] == run.series["step"][-1] > 2000
+    step = int(state["cnt"][0])  # the checkpoint's step; series rows come every 10 steps
+    assert step > 2000 and 0 <= step - run.series["step"][-1] < 10
     resume_directory(out)
     assert open_run(out).finished
 

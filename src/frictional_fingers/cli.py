@@ -63,7 +63,8 @@ def _scalar(text: str) -> Any:
     return text
 
 
-def build_config(config_file: Path | None, options: dict[str, Any], sets: tuple[str, ...]) -> Config:
+def build_config(config_file: Path | None, options: dict[str, Any],
+                 sets: tuple[str, ...]) -> Config:
     """Config from an optional TOML file, then ``--set`` pairs, then named options."""
     overrides = _parse_sets(sets)
     overrides.update({k: v for k, v in options.items() if v is not None})
@@ -183,7 +184,8 @@ def _sweep_grid(phi: str, sets: tuple[str, ...]) -> dict[str, list[Any]]:
     grid: dict[str, list[Any]] = {"phi": _float_list(phi, "--phi")}
     for item in sets:
         if "=" not in item:
-            raise UserError(f"--set {item!r}: expected KEY=V1,V2,..., e.g. noise.amplitude=0.02,0.05")
+            raise UserError(
+                f"--set {item!r}: expected KEY=V1,V2,..., e.g. noise.amplitude=0.02,0.05")
         key, values = item.split("=", 1)
         grid[key.strip()] = [_scalar(v.strip()) for v in values.split(",") if v.strip()]
     return grid
@@ -256,10 +258,11 @@ def figure() -> None:
 @click.option("--out", type=click.Path(path_type=Path), help="image [SWEEP_DIR/fig11.png]")
 def fig11(sweep_dir: Path, out: Path | None) -> None:
     """Lambda against chi(phi) from a sweep, with the theory line and the fitted slope."""
-    fit = _fig11(sweep_dir, out or sweep_dir / "fig11.png")
+    out = out or sweep_dir / "fig11.png"
+    fit = _fig11(sweep_dir, out)
     click.echo(f"fitted slope {fit['slope_cm']:.4f} ± {fit['slope_stderr_cm']:.4f} cm "
                f"(theory {fit['theory_slope_cm']:.4f} cm, ratio "
-               f"{fit['slope_cm'] / fit['theory_slope_cm']:.3f}) -> {out or sweep_dir / 'fig11.png'}")
+               f"{fit['slope_cm'] / fit['theory_slope_cm']:.3f}) -> {out}")
 
 
 def _fig11(sweep_dir: Path, out: Path) -> dict[str, float]:
@@ -275,7 +278,8 @@ def _fig11(sweep_dir: Path, out: Path) -> dict[str, float]:
     try:
         rows = read_results(sweep_dir)
     except FileNotFoundError:
-        raise UserError(f"{sweep_dir}: no results.csv (run `fingers sweep --out {sweep_dir}`)")
+        raise UserError(
+            f"{sweep_dir}: no results.csv (run `fingers sweep --out {sweep_dir}`)") from None
     points = lambda_by_phi(rows)
     if len(points) < 2:
         raise UserError(f"{sweep_dir}: need finished runs at two or more phi values")

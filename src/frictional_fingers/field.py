@@ -81,10 +81,8 @@ def direction_offsets(radius_cells: float, half_angle: float, nbins: int = 64):
     Returns (offsets int64[M, 2], distance float64[M], starts int64[nbins + 1]).
     """
     offsets, dist = sorted_offsets(radius_cells)
-    if half_angle >= np.pi:
-        starts = np.zeros(nbins + 1, np.int64)
-        starts[1:] = len(dist)
-        return offsets, dist, starts  # every bin is the whole disc: share one list
+    if half_angle >= np.pi:  # the whole disc for every normal: one bin
+        return offsets, dist, np.array([0, len(dist)], np.int64)
     angle = np.arctan2(offsets[:, 1], offsets[:, 0])
     with np.errstate(divide="ignore"):
         slack = np.where(dist > np.sqrt(0.5), np.arcsin(np.minimum(1.0, np.sqrt(0.5) / dist)),
@@ -348,7 +346,9 @@ def find_link(px, py, nrx, nry, flags, dg, offsets, offdist, lmax, cos_half):
     best_cell = -1
     limit = lmax
     for k in range(offsets.shape[0]):
-        lower = offdist[k] * dg - slack
+        # lower bound of this and every later cell's distance; the margin
+        # keeps exact ties (rounding of offdist * dg - slack) in the scan
+        lower = offdist[k] * dg - slack - 1e-12 * dg
         if lower > limit:
             break
         di = offsets[k, 0]

@@ -147,8 +147,9 @@ def write_plots(run, out_dir, indices: list[int] | None = None, count: int = 5) 
     import matplotlib
 
     matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
     from pathlib import Path
+
+    import matplotlib.pyplot as plt
 
     out_dir = Path(out_dir)
     paths = []

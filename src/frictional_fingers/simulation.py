@@ -11,8 +11,9 @@ or in one call, ``result = simulate(config)``.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -20,8 +21,14 @@ from . import __version__, chain, stepper, theory
 from .analysis import polygon_area, polygon_perimeter, self_crossings
 from .chain import KEY, MOBILE, NEXT, PREV, STAGNANT, STATE, X, Y
 from .config import Config
-from .field import (AIR, bead_mass, correlated_noise, direction_offsets, initial_flags,
-                    rasterize_polygon)
+from .field import (
+    AIR,
+    bead_mass,
+    correlated_noise,
+    direction_offsets,
+    initial_flags,
+    rasterize_polygon,
+)
 from .laws import LAWS
 from .rng import new_state, uniform
 
@@ -178,7 +185,7 @@ class Simulation:
             return self.stop_reason
         limits = self.config.limits
         target = self.steps + n
-        if limits.max_steps is not None:
+        if limits.max_steps:  # None or 0: no limit
             target = min(target, limits.max_steps)
         area_limit = self._area_limit()
         pause_area = until_air_mm2 is not None and (area_limit <= 0 or until_air_mm2 < area_limit)

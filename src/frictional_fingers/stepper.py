@@ -27,11 +27,26 @@ import numpy as np
 from numba import njit
 
 from .chain import (
-    DIST, FREE, HPOS, KAPPA, KEY, LINK, MOBILE, NEXT, NOISE, NX, NY, PREV, STAGNANT,
-    STATE, X, Y, heap_remove, heap_set,
+    DIST,
+    FREE,
+    HPOS,
+    KAPPA,
+    KEY,
+    LINK,
+    MOBILE,
+    NEXT,
+    NOISE,
+    NX,
+    NY,
+    PREV,
+    STAGNANT,
+    STATE,
+    X,
+    Y,
+    heap_remove,
+    heap_set,
 )
-from .field import (AIR, COMPACT, FULL, add_beads, find_any_cell, find_link, rasterize_loop,
-                    rasterize_triangle)
+from .field import AIR, add_beads, find_any_cell, find_link, rasterize_loop, rasterize_triangle
 from .laws import threshold
 from .rng import uniform
 from .spline import curvature_with, evaluate, solve_second_derivatives
@@ -337,10 +352,12 @@ def sweep_cells(st, cells, dareas, count, wx, wy, n_new, masses):
     """Apply the air-fraction changes of a step and collect the moved beads.
 
     The beads of each newly covered cell part go to the nearest new node
-    (``masses``, cell-area units); cells the air left are refilled first, so
-    their concentration is unchanged. Returns the bead mass moved.
+    (``masses``, cell-area units); cells the air left keep their
+    concentration, so they are refilled from those beads first. Returns
+    (bead mass moved, deficit): the deficit, if the air gave back more than
+    it took, must be withdrawn elsewhere (:func:`withdraw`).
     """
-    cnt, conc, air, flags, dg = st[4], st[6], st[7], st[8], st[11][P_GRID]
+    conc, air, flags, dg = st[6], st[7], st[8], st[11][P_GRID]
     nx = conc.shape[1]
     taken = 0.0
     needed = 0.0
@@ -367,27 +384,40 @@ def sweep_cells(st, cells, dareas, count, wx, wy, n_new, masses):
         air.flat[cell] = new
         if new >= 0.5:
             flags.flat[cell] |= AIR
-    if needed > 0.0:
-        if taken >= needed:
-            scale = (taken - needed) / taken
-            for j in range(n_new):
-                masses[j] *= scale
-        else:  # the air retreated more than it advanced: share what there is
-            cnt[C_DEFICIT] += 1
-            share = taken / needed
-            for j in range(n_new):
-                masses[j] = 0.0
-            for k in range(count):
-                if dareas[k] < 0.0:
-                    cell = cells[k]
-                    new = air.flat[cell]
-                    old = new - dareas[k]
-                    before = conc.flat[cell] * (1.0 - old)
-                    after = before - share * conc.flat[cell] * dareas[k]
-                    conc.flat[cell] = after / (1.0 - new)
-                    if conc.flat[cell] < FULL:
-                        flags.flat[cell] &= ~np.uint8(COMPACT)
-    return taken
+    if needed <= 0.0:
+        return taken, 0.0
+    if taken >= needed:
+        scale = (taken - needed) / taken
+        for j in range(n_new):
+            masses[j] *= scale
+        return taken, 0.0
+    for j in range(n_new):
+        masses[j] = 0.0
+    return taken, needed - taken
+
+
+@njit(cache=True)
+def withdraw(st, nodes, n, mass):
+    """Take ``mass`` (cell-area units) from the link cells of ``nodes``.
+
+    Link cells are not compact, so taking beads from them changes no flag and
+    no node's link: the queue stays exact. Returns what could not be taken.
+    """
+    ni, cnt, conc, air = st[1], st[4], st[6], st[7]
+    cnt[C_DEFICIT] += 1
+    for k in range(n):
+        node = nodes[k]
+        if mass <= 0.0:
+            break
+        if ni[node, STATE] != MOBILE or (not link_is_current(st, node)
+                                          and not search_link(st, node)):
+            continue
+        cell = ni[node, LINK]
+        have = conc.flat[cell] * (1.0 - air.flat[cell])
+        take = min(have, mass)
+        conc.flat[cell] = (have - take) / (1.0 - air.flat[cell])
+        mass -= take
+    return mass
 
 
 # --------------------------------------------------------------------------
@@ -598,7 +628,7 @@ def step(st):
     count, darea = _rasterize_sweep(st, ox, oy, no, wx, wy, nw, cells, dareas)
     masses = ws[W_MASS, :n]
     masses[:] = 0.0
-    moved = sweep_cells(st, cells, dareas, count, wx, wy, n, masses)
+    moved, deficit = sweep_cells(st, cells, dareas, count, wx, wy, n, masses)
     old_length = 0.0
     for r in range(no - 1):
         old_length += np.hypot(ox[r + 1] - ox[r], oy[r + 1] - oy[r])
@@ -609,6 +639,8 @@ def step(st):
     for j in range(n):
         update_geometry(st, ids[j])
     deposit(st, ids, masses, n)
+    if deficit > 0.0:
+        withdraw(st, ids, n, deficit)
     # re-evaluate the new nodes and every node whose spline they touch
     for j in range(n):
         evaluate_node(st, ids[j], False)

@@ -9,7 +9,7 @@ PAPER_A_MM2 = 3.61  # xi gamma / sigma_xi = 0.0361 cm^2 (paper, from Fig. 11)
 
 def _check_phi(phi):
     phi = np.asarray(phi, dtype=float)
-    if np.any((phi <= 0) | (phi >= 1)):
+    if not np.all((phi > 0) & (phi < 1)):  # also rejects NaN
         raise ValueError(f"phi must lie in (0, 1), got {phi}")
     return phi
 

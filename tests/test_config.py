@@ -1,0 +1,149 @@
+"""Run configuration: paper defaults, validation messages, TOML round trip."""
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from frictional_fingers import theory
+from frictional_fingers.config import Config, ConfigError
+
+
+def test_defaults_are_the_papers():
+    c = Config.build()
+    num = c.numerics
+    assert num.node_spacing_mm == 0.4
+    assert num.grid_mm == pytest.approx(2.0 / 3.0 * 0.4, rel=1e-15)
+    assert num.move == pytest.approx(0.04, rel=1e-15)
+    assert num.segment_nodes == 7
+    assert num.sector_deg == 90.0
+    assert num.stretch_length == "move"
+    assert c.model.a_mm2 == 3.61 == theory.PAPER_A_MM2
+    assert c.model.yield_law == "linear" and c.model.gradient == 0.0
+    assert c.noise.amplitude == 0.05 and c.noise.correlation_cells == 50
+    assert c.noise.mode == "absolute"
+    assert c.flow.gap_mm == 0.5
+    assert c.domain.width_mm == c.domain.height_mm == 100.0
+    assert c.phi == 0.3 and c.seed == 0
+    assert c.max_thickness == theory.characteristic_length(c.phi, c.model.a_mm2)
+    assert c.limits.max_steps is None and c.limits.max_air_area_mm2 is None
+    assert c.run_name == "radial-phi0.3-seed0"
+
+
+@pytest.mark.parametrize("phi", [0.1, 0.2, 0.5, 0.9])
+def test_max_thickness_is_lambda(phi):
+    c = Config.build(phi=phi)
+    assert c.max_thickness == theory.characteristic_length(phi)
+    assert Config.build(phi=phi, **{"numerics.max_thickness_mm": 2.5}).max_thickness == 2.5
+    assert Config.build(phi=phi, **{"model.a_mm2": 1.0}).max_thickness == pytest.approx(
+        2.0 * theory.chi(phi), rel=1e-15)
+
+
+def test_explicit_derived_lengths():
+    c = Config.build(**{"numerics.grid_spacing_mm": 0.2, "numerics.move_mm": 0.01,
+                        "numerics.node_spacing_mm": 0.3})
+    assert c.numerics.grid_mm == 0.2 and c.numerics.move == 0.01
+    c = Config.build(**{"numerics.node_spacing_mm": 0.3})
+    assert c.numerics.grid_mm == pytest.approx(0.2) and c.numerics.move == pytest.approx(0.03)
+
+
+def test_toml_round_trip():
+    for c in (
+        Config.build(),
+        Config.build(phi=0.15, seed=7, name="x", **{
+            "noise.amplitude": 0.02, "numerics.max_thickness_mm": 3.0,
+            "limits.max_steps": 1000, "limits.max_air_area_mm2": 50.0,
+            "domain.initial_beads": "removed", "model.yield_law": "janssen",
+            "numerics.thickness_noise_mode": "per_evaluation", "flow.flux_mm3_per_s": 0.1,
+        }),
+    ):
+        text = c.to_toml()
+        back = Config.from_toml(text)
+        assert back == c
+        assert back.to_dict() == c.to_dict()
+        assert back.to_toml() == text
+
+
+def test_from_toml_with_overrides_and_partial_file():
+    c = Config.from_toml('phi = 0.2\n[noise]\namplitude = 0.01\n', seed=3,
+                         **{"domain.width_mm": 50})
+    assert (c.phi, c.seed, c.noise.amplitude, c.domain.width_mm) == (0.2, 3, 0.01, 50)
+    assert c.noise.correlation_cells == 50  # untouched defaults stay
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        Config.from_toml("phi = = 1")
+
+
+def test_dotted_overrides():
+    c = Config.build(**{"noise.amplitude": 0.02})
+    assert c.noise.amplitude == 0.02
+    assert c.noise.correlation_cells == 50 and c.phi == 0.3
+    # nested data and dotted keys in data merge; overrides win
+    c = Config.build({"noise": {"amplitude": 0.03}, "domain.width_mm": 40},
+                     **{"noise.amplitude": 0.04, "phi": 0.4})
+    assert (c.noise.amplitude, c.domain.width_mm, c.phi) == (0.04, 40, 0.4)
+    r = c.replace(**{"limits.max_steps": 5})
+    assert r.limits.max_steps == 5 and r.noise.amplitude == 0.04 and c.limits.max_steps is None
+    with pytest.raises(ConfigError, match="phi.x: 'phi' is a value, not a section"):
+        Config.build({"phi": 0.2}, **{"phi.x": 1})
+    with pytest.raises(ConfigError, match="phi = {'x': 1}: input should be a valid number"):
+        Config.build(**{"phi.x": 1})
+
+
+@pytest.mark.parametrize(
+    "overrides, fragments",
+    [
+        ({"phi": 1.5}, ["phi = 1.5", "> 0 and < 1"]),
+        ({"phi": 0}, ["phi = 0", "> 0 and < 1"]),
+        ({"phi": 1}, ["phi = 1", "> 0 and < 1"]),
+        ({"seed": -1}, ["seed = -1", ">= 0"]),
+        ({"domain.width_mm": 5}, ["domain.width_mm = 5", "too small", ">= 6.13333 mm"]),
+        ({"domain.height_mm": 3}, ["domain.height_mm = 3", ">= 6.13333 mm"]),
+        ({"domain.width_mm": -1}, ["domain.width_mm = -1", "> 0"]),
+        ({"foo": 1}, ["foo", "unknown key"]),
+        ({"noise.foo": 1}, ["noise.foo", "unknown key"]),
+        ({"numerics.stretch_length": "x"}, ["numerics.stretch_length = 'x'", "'move'",
+                                            "'spacing'"]),
+        ({"numerics.thickness_noise_mode": "never"}, ["numerics.thickness_noise_mode",
+                                                      "'per_node'"]),
+        ({"numerics.segment_nodes": 8}, ["numerics.segment_nodes = 8", "odd", "3 to 15"]),
+        ({"numerics.segment_nodes": 17}, ["numerics.segment_nodes = 17", ">= 3 and <= 15"]),
+        ({"numerics.sector_deg": 400}, ["numerics.sector_deg = 400", "> 0 and <= 360"]),
+        ({"noise.amplitude": 1.0}, ["noise.amplitude = 1.0", ">= 0 and < 1"]),
+        ({"numerics.grid_spacing_mm": -0.1}, ["numerics.grid_spacing_mm = -0.1", "> 0"]),
+        ({"limits.max_steps": -3}, ["limits.max_steps = -3", ">= 0"]),
+        ({"phi": "abc"}, ["phi = 'abc'", "valid number"]),
+        ({"domain.initial_radius_mm": 0.3}, ["domain.initial_radius_mm = 0.3", "too few"]),
+    ],
+)
+def test_config_error_names_key_and_range(overrides, fragments):
+    with pytest.raises(ConfigError) as info:
+        Config.build(**overrides)
+    msg = str(info.value)
+    for fragment in fragments:
+        assert fragment in msg, msg
+
+
+def test_config_error_lists_every_problem():
+    with pytest.raises(ConfigError) as info:
+        Config.build(phi=2.0, seed=-1)
+    msg = str(info.value)
+    assert "phi = 2.0" in msg and "seed = -1" in msg and ";" in msg
+    assert isinstance(info.value, ValueError)
+
+
+def test_frozen():
+    c = Config.build()
+    with pytest.raises(ValidationError):
+        c.phi = 0.2
+    with pytest.raises(ValidationError):
+        c.noise.amplitude = 0.1
+    assert c.phi == 0.3 and c.noise.amplitude == 0.05
+    assert hash(c) == hash(Config.build())
+
+
+def test_width_limit_is_exact():
+    # the smallest allowed width: 2 (r0 + 4 grid cells)
+    need = 2.0 * (2.0 + 4.0 * 2.0 / 3.0 * 0.4)
+    Config.build(**{"domain.width_mm": need + 1e-9})
+    with pytest.raises(ConfigError):
+        Config.build(**{"domain.width_mm": need - 1e-9})
+    assert np.isclose(need, 6.13333, atol=1e-5)

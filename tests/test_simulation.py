@@ -1,0 +1,431 @@
+"""The Simulation: exact bead mass, incremental geometry, the lazy queue, stops."""
+
+import numpy as np
+import pytest
+
+from frictional_fingers import Config, Result, Simulation, __version__, simulate, stepper, theory
+from frictional_fingers.analysis import polygon_area, polygon_perimeter, self_crossings
+from frictional_fingers.chain import (
+    HPOS,
+    KEY,
+    LINK,
+    MOBILE,
+    NEXT,
+    PREV,
+    STAGNANT,
+    STATE,
+    X,
+    Y,
+    chain_order,
+)
+from frictional_fingers.field import AIR, COMPACT, FULL
+from frictional_fingers.simulation import STATE_ARRAYS
+
+# positions of the arrays in the stepper's state tuple
+IX = {name: k for k, name in enumerate(STATE_ARRAYS)}
+
+SMALL = {"domain.width_mm": 30.0, "domain.height_mm": 30.0}
+TINY = {"domain.width_mm": 20.0, "domain.height_mm": 20.0}
+# Bead mass is only ever moved, never created or destroyed; the sums over
+# ~10^4 cells of O(1) terms in a different order cost ~1e-14 relative, so
+# 1e-12 is tight enough to catch a single lost cell (>= 1e-6 of the mass).
+MASS_RTOL = 1e-12
+
+
+def make(phi=0.3, seed=0, **overrides):
+    return Simulation(Config.build(phi=phi, seed=seed, **{**SMALL, **overrides}))
+
+
+# --------------------------------------------------------------------------
+# (a) exact mass balance
+
+
+@pytest.mark.parametrize("phi", [0.1, 0.3, 0.5])
+@pytest.mark.parametrize("initial_beads", ["front", "removed"])
+def test_mass_is_conserved(phi, initial_beads):
+    sim = make(phi, **{"domain.initial_beads": initial_beads})
+    # the beads of the initial disc are in the front already (or gone)
+    assert sim.mass_mm2 == pytest.approx(sim.mass_initial, rel=MASS_RTOL)
+    if initial_beads == "front":
+        # displaced beads counted in the initial mass: phi pi r0^2 within noise
+        assert sim.mass_initial == pytest.approx(phi * 900.0, rel=0.25)
+    for _ in range(4):
+        sim.step(500)
+        assert sim.mass_mm2 == pytest.approx(sim.mass_initial, rel=MASS_RTOL)
+    assert sim.steps == 2000
+    s = sim.summary()
+    assert s["mass_relative_drift"] < 1e-9
+    assert s["mass_final"] == sim.mass_mm2 and s["mass_initial"] == sim.mass_initial
+    # concentrations stay physical
+    conc = sim.concentration
+    assert np.all(conc >= 0.0) and np.all(conc <= 1.0)
+    assert np.all((sim.air_fraction >= 0.0) & (sim.air_fraction <= 1.0))
+
+
+def test_removed_initial_beads_lowers_the_mass():
+    front = make(0.3, **{"domain.initial_beads": "front"})
+    removed = make(0.3, **{"domain.initial_beads": "removed"})
+    disc = np.pi * 2.0**2
+    # the initial disc holds phi pi r0^2 of beads (noise +-0.05 around phi)
+    diff = front.mass_initial - removed.mass_initial
+    assert diff == pytest.approx(0.3 * disc, rel=0.2)
+
+
+# --------------------------------------------------------------------------
+# (b), (c) incremental geometry and topology
+
+
+@pytest.mark.parametrize("phi", [0.1, 0.5])
+def test_incremental_area_and_perimeter(phi):
+    sim = make(phi)
+    for _ in range(5):
+        xy = sim.chain_xy
+        # running sums of ~10^3 step increments of the exact polygon changes:
+        # 1e-9 relative leaves ~10^4 roundings of slack
+        assert sim.air_area_mm2 == pytest.approx(polygon_area(xy), rel=1e-9)
+        assert sim.perimeter_mm == pytest.approx(polygon_perimeter(xy), rel=1e-9)
+        assert sim.lambda_mm == pytest.approx(sim.air_area_mm2 / sim.perimeter_mm)
+        assert len(xy) == sim.n_nodes
+        sim.step(600)
+    # the air grew
+    assert sim.air_area_mm2 > 3 * np.pi * 2.0**2
+
+
+def test_air_fraction_matches_chain_polygon():
+    # the per-cell air fractions are the exact coverage of the air polygon,
+    # so (far from the domain edge) they sum to the air area; rel 1e-9 covers
+    # the rasterizer's dropped < 1e-13 residues over ~10^4 cell updates
+    sim = make(0.3)
+    sim.step(1500)
+    dg = sim.grid_mm
+    assert sim.air_fraction.sum() * dg * dg == pytest.approx(sim.air_area_mm2, rel=1e-9)
+
+
+@pytest.mark.parametrize("phi", [0.1, 0.3, 0.5])
+def test_final_chain_does_not_cross_itself(phi):
+    sim = make(phi)
+    sim.step(3000)
+    assert self_crossings(sim.chain_xy) == 0
+    assert sim.summary()["self_crossings"] == 0
+    assert polygon_area(sim.chain_xy) > 0  # still counter-clockwise
+
+
+# --------------------------------------------------------------------------
+# (d) reproducibility
+
+
+def test_same_config_same_run():
+    a, b = make(0.3, seed=5), make(0.3, seed=5)
+    a.step(1000)
+    for _ in range(10):
+        b.step(100)
+    assert a.steps == b.steps == 1000
+    np.testing.assert_array_equal(a.chain_xy, b.chain_xy)
+    np.testing.assert_array_equal(a.concentration, b.concentration)
+    np.testing.assert_array_equal(a.air_fraction, b.air_fraction)
+    np.testing.assert_array_equal(a.thresholds, b.thresholds)
+    assert a.p_min == b.p_min
+    c = make(0.3, seed=6)
+    c.step(1000)
+    assert c.chain_xy.shape != a.chain_xy.shape or not np.array_equal(c.chain_xy, a.chain_xy)
+    assert not np.array_equal(c.concentration, a.concentration)
+
+
+def test_growing_node_storage_does_not_change_the_run():
+    a, b = make(0.3, seed=2), make(0.3, seed=2)
+    a.step(400)
+    b.step(400)
+    capacity = b._st[0].shape[0]
+    b._grow()
+    assert b._st[0].shape[0] == 2 * capacity
+    a.step(600)
+    b.step(600)
+    np.testing.assert_array_equal(a.node_ids, b.node_ids)
+    np.testing.assert_array_equal(a.chain_xy, b.chain_xy)
+    np.testing.assert_array_equal(a.concentration, b.concentration)
+
+
+# --------------------------------------------------------------------------
+# (e) the lazy queue picks the exact argmin
+
+
+def copy_state(st):
+    return tuple(a.copy() for a in st)
+
+
+def exact_argmin(st):
+    """Brute force on a copy: re-evaluate every mobile node from scratch
+    (geometry, link, key), then the min (key, id) over nodes whose whole
+    moving segment is mobile. Returns ((key, node), re-evaluated state)."""
+    st = copy_state(st)
+    nf, ni, cnt = st[IX["nf"]], st[IX["ni"]], st[IX["cnt"]]
+    h = st[IX["iprm"]][stepper.I_HALF]
+    ids = chain_order(ni, int(cnt[stepper.C_HEAD]))
+    for node in ids:
+        stepper.evaluate_node(st, node, True)  # no-op unless mobile
+    best = (np.inf, -1)
+    for node in ids:
+        p = q = node
+        ok = ni[node, STATE] == MOBILE
+        for _ in range(h):
+            p, q = ni[p, PREV], ni[q, NEXT]
+            ok = ok and ni[p, STATE] == MOBILE and ni[q, STATE] == MOBILE
+        if ok:
+            best = min(best, (nf[node, KEY], int(node)))
+    return best, st
+
+
+def check_pick(st):
+    """pick on a copy equals the brute force; stored keys are lower bounds."""
+    (key, node), exact = exact_argmin(st)
+    got_node, got_key = stepper.pick(copy_state(st))
+    # the same float operations on the same data: the key compares exactly
+    assert (int(got_node), got_key) == (node, key)
+    # every queued node's stored key is a lower bound of its exact threshold
+    nf, heap, cnt = st[IX["nf"]], st[IX["heap"]], st[IX["cnt"]]
+    queued = heap[: cnt[stepper.C_HEAP]]
+    ex_nf, ex_ni = exact[IX["nf"]], exact[IX["ni"]]
+    still = queued[ex_ni[queued, STATE] == MOBILE]
+    assert np.all(nf[still, KEY] <= ex_nf[still, KEY])
+    return node, key
+
+
+def perturb(st, rng, dg):
+    """Fill some cells as deposits and the air do: stored keys stay lower bounds.
+
+    The link cells of a few random mobile nodes become compact or join the
+    air (those nodes' keys are now too low), and once in a while every cell
+    around one node fills up, which stagnates it and makes its neighbours
+    ineligible.
+    """
+    nf, ni = st[IX["nf"]], st[IX["ni"]]
+    conc, flags = st[IX["conc"]], st[IX["flags"]]
+    mobile = np.flatnonzero((ni[:, STATE] == MOBILE) & (ni[:, LINK] >= 0))
+    for node in rng.choice(mobile, size=min(12, len(mobile)), replace=False):
+        cell = ni[node, LINK]
+        if rng.random() < 0.8:
+            conc.flat[cell] = 1.0
+            flags.flat[cell] |= COMPACT
+        else:
+            flags.flat[cell] |= AIR
+    if rng.random() < 0.3:
+        node = rng.choice(mobile)
+        ny, nx = conc.shape
+        jj, ii = np.mgrid[0:ny, 0:nx]
+        d = np.hypot((ii + 0.5) * dg - nf[node, X], (jj + 0.5) * dg - nf[node, Y])
+        near = d < st[IX["prm"]][stepper.P_LMAX] + 2 * dg
+        conc[near] = 1.0
+        flags[near] |= COMPACT
+
+
+@pytest.mark.parametrize("mode", ["per_move", "per_node"])
+def test_pick_is_the_exact_argmin(mode):
+    sim = make(0.3, seed=3, **{"numerics.thickness_noise_mode": mode})
+    sim.step(200)
+    for _ in range(200):
+        node, key = check_pick(sim._st)
+        assert sim.step(1) == "running"
+        assert sim.p_min == key  # the threshold of the node that moved
+    assert sim.steps == 400
+
+
+@pytest.mark.parametrize("phi", [0.3, 0.5])
+def test_pick_is_the_exact_argmin_with_stale_links(phi):
+    # In a plain run a node's link rarely goes stale (the nodes near a move
+    # are re-evaluated anyway), so fill cells by hand as deposits would and
+    # check the lazy refresh still finds the argmin.
+    rng = np.random.default_rng(11)
+    sim = make(phi, seed=4)
+    sim.step(300)
+    stale_tops = 0
+    for _ in range(60):
+        st = copy_state(sim._st)
+        perturb(st, rng, sim.grid_mm)
+        (key, node), _ = exact_argmin(st)
+        stale_tops += int(st[IX["heap"]][0]) != node  # the raw queue's top was wrong
+        check_pick(st)
+        sim.step(5)
+    # the test is only meaningful if the queue's top was often not the answer
+    assert stale_tops > 10
+
+
+def test_pick_with_no_mobile_node():
+    sim = make(0.3)
+    st = copy_state(sim._st)
+    st[IX["flags"]][:] |= COMPACT  # everything full: no node has a link
+    assert stepper.pick(st) == (-1, np.inf)
+    assert np.all(st[IX["ni"]][sim.node_ids, STATE] == STAGNANT)
+    assert np.all(st[IX["ni"]][sim.node_ids, HPOS] == -1)
+    assert st[IX["cnt"]][stepper.C_HEAP] == 0
+
+
+def test_links_are_candidates():
+    sim = make(0.3)
+    sim.step(500)
+    st = sim._st
+    ni, conc, flags = st[IX["ni"]], st[IX["conc"]], st[IX["flags"]]
+    # the flag byte agrees with the field
+    np.testing.assert_array_equal((flags & AIR) != 0, sim.air_mask)
+    assert np.all(((flags & COMPACT) != 0) == (conc >= FULL))
+    assert np.all(sim.air_fraction[(flags & AIR) != 0] >= 0.5)
+    n_links = 0
+    for node in sim.node_ids:
+        if ni[node, STATE] == MOBILE:
+            cell = ni[node, LINK]
+            assert cell >= 0
+            if flags.flat[cell] == 0:
+                n_links += 1
+                assert conc.flat[cell] < FULL and not sim.air_mask.flat[cell]
+    assert n_links > 0.5 * sim.n_nodes
+
+
+# --------------------------------------------------------------------------
+# (f) stop conditions
+
+
+def test_small_domain_stops_at_the_edge():
+    cfg = Config.build(phi=0.3, **TINY)
+    sim = Simulation(cfg)
+    reason = sim.run(chunk=1000)
+    assert reason in ("edge", "all_stagnant")
+    assert not sim.proceed
+    xy = sim.chain_xy
+    assert np.all((xy > 0) & (xy < 20.0))
+    assert sim.mass_mm2 == pytest.approx(sim.mass_initial, rel=MASS_RTOL)
+    steps = sim.steps
+    assert sim.step(100) == reason and sim.steps == steps  # stopped for good
+    if reason == "edge":
+        # a node or its front reached the outermost cells
+        margin = 2 * sim.grid_mm + cfg.max_thickness
+        assert xy.min() < margin or xy.max() > 20.0 - margin
+
+
+def test_max_steps_limit():
+    sim = make(0.3, **{"limits.max_steps": 250})
+    assert sim.step(100) == "running" and sim.steps == 100
+    assert sim.step(1000) == "max_steps" and sim.steps == 250
+    assert not sim.proceed
+    sim2 = make(0.3, **{"limits.max_steps": 250})
+    assert sim2.run(chunk=60) == "max_steps" and sim2.steps == 250
+
+
+def test_max_air_area_limit():
+    limit = 40.0
+    sim = make(0.3, **{"limits.max_air_area_mm2": limit})
+    assert sim.run(chunk=500) == "max_air_area"
+    # stops at the first step that reaches the area; one segment move sweeps
+    # at most ~ (2h+1) spacing x move = 0.1 mm^2, so 1 mm^2 is generous
+    assert limit <= sim.air_area_mm2 < limit + 1.0
+
+
+def test_max_time_limit():
+    sim = make(0.3, **{"limits.max_time_s": 30.0, "limits.max_air_area_mm2": 500.0})
+    assert sim.run(chunk=500) == "max_time"
+    # t = h (A - A0) / q: one step (< 1 mm^2 of air, as above) is < h / q seconds
+    flow = sim.config.flow
+    assert 30.0 <= sim.time_s < 30.0 + flow.gap_mm * 1.0 / flow.flux_mm3_per_s
+
+
+def test_max_steps_zero_means_no_limit():
+    sim = make(0.3, **{"limits.max_steps": 0})
+    sim.step(10)  # must not hang: one call
+    assert sim.steps == 10
+
+
+# --------------------------------------------------------------------------
+# (g) model variants
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"numerics.thickness_noise_mode": "per_node"},
+        {"numerics.thickness_noise_mode": "per_move"},
+        {"numerics.thickness_noise_mode": "per_evaluation"},
+        {"numerics.stretch_length": "spacing"},
+        {"numerics.stretch_length": "move"},
+        {"model.yield_law": "janssen", "model.janssen_length_mm": 2.0},
+        {"noise.mode": "relative"},
+        {"noise.amplitude": 0.0, "numerics.thickness_noise": 0.0},
+        {"model.gradient": 0.3, "model.uphill_deg": 30.0},
+        {"numerics.segment_nodes": 3, "numerics.sector_deg": 180.0},
+        {"numerics.segment_nodes": 9, "numerics.curvature_neighbours": 6},
+        {"numerics.max_thickness_mm": 2.0, "phi": 0.2},
+    ],
+    ids=lambda o: ",".join(f"{k.split('.')[-1]}={v}" for k, v in o.items()),
+)
+def test_variants_conserve_mass(overrides):
+    overrides = dict(overrides)
+    phi = overrides.pop("phi", 0.3)
+    sim = make(phi, seed=1, **overrides)
+    sim.step(400)
+    assert sim.steps == 400 or sim.stop_reason != "running"
+    assert sim.steps > 100
+    assert sim.mass_mm2 == pytest.approx(sim.mass_initial, rel=MASS_RTOL)
+    xy = sim.chain_xy
+    assert sim.air_area_mm2 == pytest.approx(polygon_area(xy), rel=1e-9)
+    assert self_crossings(xy) == 0
+    assert np.isfinite(sim.p_min)
+
+
+def test_full_circle_sector_runs():
+    sim = make(0.3, seed=1, **{"numerics.sector_deg": 360.0})
+    sim.step(100)
+    assert sim.steps == 100 and sim.n_stagnant < sim.n_nodes
+
+
+def test_per_evaluation_noise_is_reproducible():
+    a = make(0.3, seed=9, **{"numerics.thickness_noise_mode": "per_evaluation"})
+    b = make(0.3, seed=9, **{"numerics.thickness_noise_mode": "per_evaluation"})
+    a.step(300)
+    b.step(150)
+    b.step(150)
+    np.testing.assert_array_equal(a.chain_xy, b.chain_xy)
+    np.testing.assert_array_equal(a.rng_state, b.rng_state)
+
+
+# --------------------------------------------------------------------------
+# (h) end to end
+
+SUMMARY_KEYS = {
+    "phi", "seed", "width_mm", "height_mm", "steps", "nodes", "air_area_mm2", "perimeter_mm",
+    "lambda_mm", "lambda_theory_mm", "mass_initial", "mass_final", "mass_relative_drift",
+    "wall_s", "steps_per_s", "stop_reason", "version",
+}
+
+
+def test_simulate_end_to_end():
+    cfg = Config.build(phi=0.3, seed=1, **TINY)
+    result = simulate(cfg)
+    assert isinstance(result, Result)
+    s = result.summary
+    assert SUMMARY_KEYS <= set(s)
+    assert s["phi"] == 0.3 and s["seed"] == 1
+    assert s["width_mm"] == s["height_mm"] == 20.0
+    assert s["stop_reason"] in ("edge", "all_stagnant")
+    assert s["version"] == __version__
+    assert s["steps"] > 100 and s["nodes"] == len(result.chain_xy)
+    assert s["air_area_mm2"] == pytest.approx(polygon_area(result.chain_xy), rel=1e-15)
+    assert s["perimeter_mm"] == pytest.approx(polygon_perimeter(result.chain_xy), rel=1e-15)
+    assert s["lambda_mm"] == pytest.approx(s["air_area_mm2"] / s["perimeter_mm"])
+    assert result.lambda_mm == s["lambda_mm"]
+    assert s["lambda_theory_mm"] == pytest.approx(theory.characteristic_length(0.3))
+    assert s["mass_relative_drift"] < 1e-9
+    assert s["mass_final"] == pytest.approx(s["mass_initial"], rel=MASS_RTOL)
+    assert s["wall_s"] > 0 and s["steps_per_s"] > 0
+    assert result.concentration.shape == result.air_fraction.shape == result.air_mask.shape
+    assert result.config == cfg
+    # overrides go through the config and the run is the same
+    again = simulate(Config.build(phi=0.3, seed=1), **TINY)
+    np.testing.assert_array_equal(again.chain_xy, result.chain_xy)
+    assert again.summary["steps"] == s["steps"]
+
+
+def test_summary_consistent_with_simulation():
+    sim = make(0.3, **{"limits.max_steps": 300})
+    sim.run()
+    s = sim.summary()
+    assert s["steps"] == 300 and s["stop_reason"] == "max_steps"
+    assert s["nodes"] == sim.n_nodes and s["stagnant_nodes"] == sim.n_stagnant
+    assert s["time_s"] == pytest.approx(sim.time_s)
+    assert s["name"] == "radial-phi0.3-seed0"
