@@ -35,8 +35,13 @@ class Domain(_Section):
 
     width_mm: float = Field(100.0, gt=0, description="domain size along x, mm")
     height_mm: float = Field(100.0, gt=0, description="domain size along y, mm")
-    geometry: Literal["radial"] = Field("radial", description="initial interface")
-    initial_radius_mm: float = Field(2.0, gt=0, description="radius of the initial air disc, mm")
+    geometry: Literal["radial", "nozzle", "line"] = Field(
+        "radial", description="radial (central disc), nozzle (half-disc at y = 0) or line "
+        "(strip along y = 0)"
+    )
+    initial_radius_mm: float = Field(
+        2.0, gt=0, description="radius of the initial disc or half-disc, or strip thickness, mm"
+    )
     initial_beads: Literal["front", "removed"] = Field(
         "front", description="beads of the initial air disc: pushed into a front, or removed"
     )
@@ -142,26 +147,33 @@ class Config(_Section):
     @model_validator(mode="after")
     def _fits(self) -> Config:
         d = self.domain
-        need = 2.0 * (d.initial_radius_mm + 4.0 * self.numerics.grid_mm)
-        for key, size in (("width_mm", d.width_mm), ("height_mm", d.height_mm)):
+        r = d.initial_radius_mm
+        grid = self.numerics.grid_mm
+        need_w = 2.0 * (r + 4.0 * grid)
+        need_h = need_w if d.geometry == "radial" else r + 8.0 * grid
+        for key, size, need in (("width_mm", d.width_mm, need_w),
+                                ("height_mm", d.height_mm, need_h)):
             if size < need:
                 raise ValueError(
-                    f"domain.{key} = {size:g}: too small for the initial air disc; "
-                    f"must be >= {need:g} mm (2 x (initial_radius_mm + 4 grid cells))"
+                    f"domain.{key} = {size:g}: too small for the initial air "
+                    f"(initial_radius_mm = {r:g}); must be >= {need:g} mm"
                 )
-        n = 2 * np.pi * d.initial_radius_mm / self.numerics.node_spacing_mm
-        if n < 2 * (self.numerics.segment_nodes // 2 + 2) + 4 * 1 + 1:
+        spacing = self.numerics.node_spacing_mm
+        lengths = {"radial": 2 * np.pi * r, "nozzle": np.pi * r, "line": d.width_mm}
+        n = lengths[d.geometry] / spacing
+        need_n = 2 * (self.numerics.segment_nodes // 2 + 2) + 5
+        if n < need_n:
             raise ValueError(
-                f"domain.initial_radius_mm = {d.initial_radius_mm:g}: the initial chain has "
-                f"{n:.0f} nodes, too few for a segment of {self.numerics.segment_nodes}; "
-                "use a larger radius or a smaller node spacing"
+                f"domain.initial_radius_mm = {r:g}: the initial chain has {n:.0f} nodes, too "
+                f"few for a segment of {self.numerics.segment_nodes} (needs {need_n}); use a "
+                "larger radius or a smaller node spacing"
             )
         return self
 
     # -- derived values --------------------------------------------------
     @property
     def run_name(self) -> str:
-        return self.name or f"radial-phi{self.phi:g}-seed{self.seed}"
+        return self.name or f"{self.domain.geometry}-phi{self.phi:g}-seed{self.seed}"
 
     @property
     def max_thickness(self) -> float:

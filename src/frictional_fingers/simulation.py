@@ -21,6 +21,7 @@ from . import __version__, chain, stepper, theory
 from .analysis import polygon_area, polygon_perimeter, self_crossings
 from .chain import KEY, MOBILE, NEXT, PREV, STAGNANT, STATE, X, Y
 from .config import Config
+from .geometry import air_polygon, initial_interface
 from .field import (
     AIR,
     bead_mass,
@@ -78,8 +79,12 @@ class Simulation:
         ny = int(round(config.domain.height_mm / dg))
         conc = self._initial_field((ny, nx), np.random.default_rng(seeds[0]))
         air = np.zeros((ny, nx))
-        xy = self._initial_chain()
-        rasterize_polygon(xy[:, 0].copy(), xy[:, 1].copy(), dg, air)
+        d = config.domain
+        start = initial_interface(d.geometry, d.width_mm, d.height_mm, d.initial_radius_mm,
+                                  num.node_spacing_mm)
+        xy = start.xy
+        poly = air_polygon(d.geometry, xy, d.width_mm, d.height_mm)
+        rasterize_polygon(poly[:, 0].copy(), poly[:, 1].copy(), dg, air)
         displaced = float(np.sum(conc * air))  # cell-area units
         if config.domain.initial_beads == "removed":
             displaced = 0.0
@@ -95,17 +100,25 @@ class Simulation:
             ni[node, STATE] = MOBILE
         cnt = np.zeros(S.N_CNT, np.int64)
         cnt[S.C_HEAD] = ids[0]
+        cnt[S.C_TAIL] = ids[-1]
+        cnt[S.C_WALL_HEAD] = start.head_wall
+        cnt[S.C_WALL_TAIL] = start.tail_wall
+        if not start.closed:
+            ni[ids[0], PREV] = -1
+            ni[ids[-1], NEXT] = -1
         cnt[S.C_NODES] = n
         cnt[S.C_FREE] = capacity - n
         acc = np.zeros(S.N_ACC)
-        acc[S.A_AREA] = polygon_area(xy)
-        acc[S.A_PERIM] = polygon_perimeter(xy)
+        acc[S.A_AREA] = polygon_area(poly)
+        acc[S.A_PERIM] = polygon_perimeter(xy, closed=start.closed)
         acc[S.A_PMIN] = np.nan
         offsets, offdist, offstart = direction_offsets(
             config.max_thickness / dg + 1.0, np.radians(num.sector_deg) / 2.0)
         rng = new_state(seeds[1])
+        iprm = self._int_params()
+        iprm[S.I_STOP_WALLS] = sum(1 << w for w in start.stop_walls)
         st = (nf, ni, heap, free, cnt, acc, conc, air, initial_flags(conc, air), offsets, offdist,
-              self._float_params(), self._int_params(), rng, offstart) + stepper.scratch()
+              self._float_params(), iprm, rng, offstart) + stepper.scratch()
         if num.thickness_noise_mode != "per_evaluation":
             lnoise = num.thickness_noise * dg
             for node in ids:
@@ -119,24 +132,12 @@ class Simulation:
         return state
 
     # -- set-up ------------------------------------------------------------
-    def _centre(self) -> tuple[float, float]:
-        d = self.config.domain
-        return d.width_mm / 2.0, d.height_mm / 2.0
-
     def _initial_field(self, shape, rng) -> np.ndarray:
         noise_cfg = self.config.noise
         noise = correlated_noise(shape, noise_cfg.correlation_cells, noise_cfg.amplitude, rng)
         phi = self.config.phi
         conc = phi + noise if noise_cfg.mode == "absolute" else phi * (1.0 + noise)
         return np.clip(conc, 0.0, np.nextafter(1.0, 0.0))
-
-    def _initial_chain(self) -> np.ndarray:
-        """A counter-clockwise circle of nodes at the domain centre."""
-        r = self.config.domain.initial_radius_mm
-        n = int(round(2 * np.pi * r / self.config.numerics.node_spacing_mm))
-        theta = 2 * np.pi * np.arange(n) / n
-        cx, cy = self._centre()
-        return np.stack([cx + r * np.cos(theta), cy + r * np.sin(theta)], axis=1)
 
     def _float_params(self) -> np.ndarray:
         c = self.config
@@ -265,6 +266,11 @@ class Simulation:
         return out
 
     @property
+    def closed(self) -> bool:
+        """True for a closed chain (radial), False for one with ends on walls."""
+        return int(self._st[4][S.C_WALL_HEAD]) < 0
+
+    @property
     def steps(self) -> int:
         return int(self._st[4][S.C_STEP])
 
@@ -350,8 +356,9 @@ class Simulation:
         """The run's figures, as written to summary.json."""
         cfg = self.config
         xy = self.chain_xy
-        area = polygon_area(xy)
-        perimeter = polygon_perimeter(xy)
+        d = cfg.domain
+        area = polygon_area(air_polygon(d.geometry, xy, d.width_mm, d.height_mm))
+        perimeter = polygon_perimeter(xy, closed=self.closed)
         mass = self.mass_mm2
         cnt = self._st[4]
         return {
@@ -373,7 +380,8 @@ class Simulation:
             "mass_final": mass,
             "mass_relative_drift": abs(mass - self.mass_initial) / self.mass_initial,
             "mass_in_air": self.mass_in_air_mm2,
-            "self_crossings": self_crossings(xy),
+            "self_crossings": self_crossings(xy, closed=self.closed),
+            "rejected_moves": int(cnt[S.C_REJECTED]),
             "fallback_deposits": int(cnt[S.C_FALLBACK]),
             "retraction_deficits": int(cnt[S.C_DEFICIT]),
             "wall_s": self.wall_s,

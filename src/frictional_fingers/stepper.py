@@ -56,15 +56,17 @@ from .spline import curvature_with, evaluate, solve_second_derivatives
  P_HEIGHT, P_MARGIN, P_JANSSEN, P_GRADIENT, P_EX, P_EY) = range(15)
 N_PRM = 15
 # integer parameters
-I_HALF, I_CURVE, I_LAW, I_NOISE_MODE, I_MAX_NEW = range(5)
-N_IPRM = 5
+I_HALF, I_CURVE, I_LAW, I_NOISE_MODE, I_MAX_NEW, I_STOP_WALLS = range(6)
+N_IPRM = 6  # I_STOP_WALLS: bit w set if reaching wall w ends the run
 # when the thickness noise is drawn
 PER_NODE, PER_MOVE, PER_EVALUATION = 0, 1, 2
 NOISE_MODES = {"per_node": PER_NODE, "per_move": PER_MOVE, "per_evaluation": PER_EVALUATION}
 # counters
 (C_STEP, C_HEAD, C_NODES, C_HEAP, C_FREE, C_STOP, C_STAGNANT, C_DEFICIT,
- C_FALLBACK) = range(9)
-N_CNT = 9
+ C_FALLBACK, C_TAIL, C_WALL_HEAD, C_WALL_TAIL, C_REJECTED) = range(13)
+N_CNT = 13
+# walls: x = 0, x = W, y = 0, y = H; an open chain's ends lie on walls
+LEFT, RIGHT, BOTTOM, TOP = 0, 1, 2, 3
 # running totals: air area (mm^2), perimeter (mm), threshold of the last moved
 # node (mm), bead mass moved so far (mm^2)
 A_AREA, A_PERIM, A_PMIN, A_MOVED = range(4)
@@ -86,8 +88,8 @@ W_TARGET = 16  # t, px, py, mx, my of the target spline (5 rows) + work (5 rows)
 W_PLACE = 26  # ts, cum, xs, ys of the arc-length table (4 rows)
 W_CLIP = 30  # polygon clipping scratch (4 rows)
 W_LOOPX, W_LOOPY, W_WINDOW = 34, 35, 36  # swept loop and its coverage window
-N_WS, N_WI, WS_WIDTH = 37, 3, 4096
-WI_SEG, WI_CELLS, WI_IDS = 0, 1, 2
+N_WS, N_WI, WS_WIDTH = 37, 5, 4096
+WI_SEG, WI_CELLS, WI_IDS, WI_MOVING, WI_GATHER = 0, 1, 2, 3, 4
 
 
 def scratch() -> tuple[np.ndarray, np.ndarray]:
@@ -104,29 +106,80 @@ SAMPLES = 16  # arc-length samples per target-spline interval
 
 
 @njit(cache=True, inline="always")
-def _gather(nf, ni, node, k, xs, ys):
-    """Positions of node and its k neighbours on each side into xs, ys[:2k+1]."""
+def wall_distance(x, y, wall, width, height):
+    """Signed distance (mm) of (x, y) from a wall, positive inside the domain."""
+    if wall == LEFT:
+        return x
+    if wall == RIGHT:
+        return width - x
+    if wall == BOTTOM:
+        return y
+    return height - y
+
+
+@njit(cache=True, inline="always")
+def _mirror(x, y, wall, width, height):
+    if wall == LEFT:
+        return -x, y
+    if wall == RIGHT:
+        return 2.0 * width - x, y
+    if wall == BOTTOM:
+        return x, -y
+    return x, 2.0 * height - y
+
+
+@njit(cache=True)
+def walk(st, node, k, ids, xs, ys):
+    """Node ``node`` and k neighbours on each side, ids[:2k+1] and positions.
+
+    Past an end of an open chain the chain continues as its mirror image in
+    the end's wall (id -1): the interface meets a wall at a right angle and
+    its curvature and normal near the wall are those of the mirrored curve.
+    """
+    nf, ni, cnt, prm = st[0], st[1], st[4], st[11]
+    ids[k] = node
     xs[k] = nf[node, X]
     ys[k] = nf[node, Y]
+    back = k
+    ahead = k
     p = node
-    q = node
     for r in range(1, k + 1):
         p = ni[p, PREV]
-        q = ni[q, NEXT]
+        if p < 0:
+            back = r - 1
+            break
+        ids[k - r] = p
         xs[k - r] = nf[p, X]
         ys[k - r] = nf[p, Y]
+    q = node
+    for r in range(1, k + 1):
+        q = ni[q, NEXT]
+        if q < 0:
+            ahead = r - 1
+            break
+        ids[k + r] = q
         xs[k + r] = nf[q, X]
         ys[k + r] = nf[q, Y]
+    for r in range(back + 1, k + 1):  # offset -r mirrors offset r - 2 back
+        src = k - 2 * back + r
+        ids[k - r] = -1
+        xs[k - r], ys[k - r] = _mirror(xs[src], ys[src], cnt[C_WALL_HEAD], prm[P_WIDTH],
+                                       prm[P_HEIGHT])
+    for r in range(ahead + 1, k + 1):
+        src = k + 2 * ahead - r
+        ids[k + r] = -1
+        xs[k + r], ys[k + r] = _mirror(xs[src], ys[src], cnt[C_WALL_TAIL], prm[P_WIDTH],
+                                       prm[P_HEIGHT])
 
 
 @njit(cache=True, inline="always")
 def update_geometry(st, node):
     """Curvature and outward normal of ``node`` from its local spline."""
-    nf, ni, ws = st[0], st[1], st[15]
+    nf, ws = st[0], st[15]
     k = st[12][I_CURVE]
     xs = ws[W_GX]
     ys = ws[W_GY]
-    _gather(nf, ni, node, k, xs, ys)
+    walk(st, node, k, st[16][WI_GATHER], xs, ys)
     kappa, tx, ty = curvature_with(xs, ys, 2 * k + 1, k, ws[W_GWORK:W_GWORK + 8])
     nf[node, KAPPA] = kappa
     nf[node, NX] = ty
@@ -225,9 +278,11 @@ def _eligible(st, node):
     p = node
     q = node
     for _ in range(h):
-        p = ni[p, PREV]
-        q = ni[q, NEXT]
+        p = ni[p, PREV] if p >= 0 else -1
+        q = ni[q, NEXT] if q >= 0 else -1
         for r in (p, q):
+            if r < 0:  # past an end: the mirror image of nodes checked on the other side
+                continue
             if ni[r, STATE] != MOBILE:
                 return False
             cell = ni[r, LINK]
@@ -348,11 +403,11 @@ def deposit(st, nodes, masses, n):
 
 
 @njit(cache=True)
-def sweep_cells(st, cells, dareas, count, wx, wy, n_new, masses):
+def sweep_cells(st, cells, dareas, count, wx, wy, first, n_new, masses):
     """Apply the air-fraction changes of a step and collect the moved beads.
 
     The beads of each newly covered cell part go to the nearest new node
-    (``masses``, cell-area units); cells the air left keep their
+    (at (wx, wy)[first:first + n_new]; ``masses``, cell-area units); cells the air left keep their
     concentration, so they are refilled from those beads first. Returns
     (bead mass moved, deficit): the deficit, if the air gave back more than
     it took, must be withdrawn elsewhere (:func:`withdraw`).
@@ -373,7 +428,7 @@ def sweep_cells(st, cells, dareas, count, wx, wy, n_new, masses):
             best = 0
             bestd = np.inf
             for j in range(n_new):
-                d = (wx[j + 1] - cx) ** 2 + (wy[j + 1] - cy) ** 2
+                d = (wx[first + j] - cx) ** 2 + (wy[first + j] - cy) ** 2
                 if d < bestd:
                     bestd = d
                     best = j
@@ -425,40 +480,47 @@ def withdraw(st, nodes, n, mass):
 
 
 @njit(cache=True)
-def _target_spline(st, seg, ox, oy, no):
-    """Knots, values and second derivatives of the five-point target spline."""
+def _target_spline(st, sid, sx, sy):
+    """Knots, values and second derivatives of the five-point target spline.
+
+    sid, sx, sy: the segment i-5 .. i+5 (ids, -1 for mirror images, and
+    positions). The spline runs through i-5, i-4, the centre moved by P_MOVE
+    along its normal, i+4 and i+5, with the old chord lengths as parameters
+    and the span i-4 .. i+4 stretched by 1 + kbar * P_STRETCH (paper Eq. 7).
+    """
     nf, prm, h = st[0], st[11], st[12][I_HALF]
-    centre = seg[BOUNDARY + h]
+    half = h + BOUNDARY
+    centre = sid[half]
     kbar = 0.0
-    for r in range(2 * h + 1):
-        kbar += nf[seg[BOUNDARY + r], KAPPA]
+    for r in range(half - h, half + h + 1):
+        kbar += nf[sid[r] if sid[r] >= 0 else centre, KAPPA]
     kbar /= 2 * h + 1
     stretch = 1.0 + kbar * prm[P_STRETCH]
     to_centre = 0.0
     total = 0.0
-    for r in range(no - 1):
-        c = np.hypot(ox[r + 1] - ox[r], oy[r + 1] - oy[r])
+    for r in range(half - h - 1, half + h + 1):
+        c = np.sqrt((sx[r + 1] - sx[r]) ** 2 + (sy[r + 1] - sy[r]) ** 2)
         total += c
-        if r < h + 1:
+        if r < half:
             to_centre += c
-    first, last = seg[0], seg[seg.shape[0] - 1]
     ws = st[15]
     t = ws[W_TARGET]
     px = ws[W_TARGET + 1]
     py = ws[W_TARGET + 2]
     mx = ws[W_TARGET + 3]
     my = ws[W_TARGET + 4]
+    last = 2 * half
     t[0] = 0.0
-    t[1] = np.hypot(ox[0] - nf[first, X], oy[0] - nf[first, Y])
+    t[1] = np.sqrt((sx[1] - sx[0]) ** 2 + (sy[1] - sy[0]) ** 2)
     t[2] = t[1] + stretch * to_centre
     t[3] = t[1] + stretch * total
-    t[4] = t[3] + np.hypot(nf[last, X] - ox[no - 1], nf[last, Y] - oy[no - 1])
-    px[0], py[0] = nf[first, X], nf[first, Y]
-    px[1], py[1] = ox[0], oy[0]
-    px[2] = nf[centre, X] + prm[P_MOVE] * nf[centre, NX]
-    py[2] = nf[centre, Y] + prm[P_MOVE] * nf[centre, NY]
-    px[3], py[3] = ox[no - 1], oy[no - 1]
-    px[4], py[4] = nf[last, X], nf[last, Y]
+    t[4] = t[3] + np.sqrt((sx[last] - sx[last - 1]) ** 2 + (sy[last] - sy[last - 1]) ** 2)
+    px[0], py[0] = sx[0], sy[0]
+    px[1], py[1] = sx[1], sy[1]
+    px[2] = sx[half] + prm[P_MOVE] * nf[centre, NX]
+    py[2] = sy[half] + prm[P_MOVE] * nf[centre, NY]
+    px[3], py[3] = sx[last - 1], sy[last - 1]
+    px[4], py[4] = sx[last], sy[last]
     solve_second_derivatives(t, px, py, 5, mx, my, ws[W_TARGET + 5:W_TARGET + 10])
     return t, px, py, mx, my
 
@@ -503,12 +565,62 @@ def _place_nodes(st, t, px, py, mx, my, wx, wy):
 
 
 @njit(cache=True)
-def _rasterize_sweep(st, ox, oy, no, wx, wy, nw, cells, dareas):
+def _clip_to_wall(st, wall, wx, wy, nw, at_start):
+    """Cut the new path where it crosses an end's wall from its mirror side.
+
+    ``at_start``: the path starts beyond the wall (the head's side) rather
+    than ends there. The path is rewritten in place to its inside part, whose
+    first (or last) point is the crossing, exactly on the wall. Points closer
+    than 0.3 node spacings to the crossing are dropped. Returns the new count.
+    """
+    prm = st[11]
+    width, height = prm[P_WIDTH], prm[P_HEIGHT]
+    if not at_start:  # work on the reversed path
+        for a in range(nw // 2):
+            b = nw - 1 - a
+            wx[a], wx[b] = wx[b], wx[a]
+            wy[a], wy[b] = wy[b], wy[a]
+    last_out = 0
+    for j in range(nw):
+        if wall_distance(wx[j], wy[j], wall, width, height) < 0.0:
+            last_out = j
+    da = wall_distance(wx[last_out], wy[last_out], wall, width, height)
+    db = wall_distance(wx[last_out + 1], wy[last_out + 1], wall, width, height)
+    f = da / (da - db) if da != db else 0.0
+    cx = wx[last_out] + f * (wx[last_out + 1] - wx[last_out])
+    cy = wy[last_out] + f * (wy[last_out + 1] - wy[last_out])
+    if wall == LEFT:
+        cx = 0.0
+    elif wall == RIGHT:
+        cx = width
+    elif wall == BOTTOM:
+        cy = 0.0
+    else:
+        cy = height
+    first = last_out + 1
+    if first < nw - 1 and np.hypot(wx[first] - cx, wy[first] - cy) < 0.3 * prm[P_SPACING]:
+        first += 1
+    wx[0], wy[0] = cx, cy
+    n = 1
+    for j in range(first, nw):
+        wx[n], wy[n] = wx[j], wy[j]
+        n += 1
+    if not at_start:
+        for a in range(n // 2):
+            b = n - 1 - a
+            wx[a], wx[b] = wx[b], wx[a]
+            wy[a], wy[b] = wy[b], wy[a]
+    return n
+
+
+@njit(cache=True)
+def _rasterize_sweep(st, ox, oy, no, wx, wy, nw, shared_start, shared_end, cells, dareas):
     """Per-cell change of the air fraction between the old and the new path.
 
-    The closed loop "new path, then old path reversed" has signed area equal
-    to the change of the air area, and its signed coverage of each cell is the
-    change of that cell's air fraction. Returns (cell count, signed area mm^2).
+    The closed loop "new path, then old path reversed" (closed along a wall
+    where an end moved) has signed area equal to the change of the air area,
+    and its signed coverage of each cell is the change of that cell's air
+    fraction. Returns (cell count, signed area mm^2).
     """
     conc, dg, ws = st[6], st[11][P_GRID], st[15]
     ny, nx = conc.shape
@@ -518,7 +630,7 @@ def _rasterize_sweep(st, ox, oy, no, wx, wy, nw, cells, dareas):
     for b in range(nw):
         lx[n], ly[n] = wx[b], wy[b]
         n += 1
-    for a in range(no - 2, 0, -1):
+    for a in range(no - 2 if shared_end else no - 1, 0 if shared_start else -1, -1):
         lx[n], ly[n] = ox[a], oy[a]
         n += 1
     area = 0.0
@@ -529,33 +641,27 @@ def _rasterize_sweep(st, ox, oy, no, wx, wy, nw, cells, dareas):
     count = rasterize_loop(lx, ly, n, dg, nx, ny, cells, dareas, 0, ws[W_WINDOW])
     if count >= 0:
         return count, 0.5 * area
-    # a loop too large for the window: a strip of triangles, clipped per cell
+    # a loop too large for the window: a fan of triangles, clipped per cell
     clip = ws[W_CLIP:W_CLIP + 4]
-    a = 0
-    b = 0
     count = 0
-    while a < no - 1 or b < nw - 1:
-        if b == nw - 1 or (a < no - 1 and (a + 1) * (nw - 1) <= (b + 1) * (no - 1)):
-            x0, y0, x1, y1, x2, y2 = wx[b], wy[b], ox[a + 1], oy[a + 1], ox[a], oy[a]
-            a += 1
-        else:
-            x0, y0, x1, y1, x2, y2 = wx[b], wy[b], wx[b + 1], wy[b + 1], ox[a], oy[a]
-            b += 1
-        count = rasterize_triangle(x0, y0, x1, y1, x2, y2, dg, nx, ny, cells, dareas, count,
-                                   clip)
+    for k in range(1, n - 1):
+        count = rasterize_triangle(lx[0], ly[0], lx[k], ly[k], lx[k + 1], ly[k + 1], dg, nx, ny,
+                                   cells, dareas, count, clip)
     return count, 0.5 * area
 
 
 @njit(cache=True)
-def _relink(st, seg, wx, wy, n):
-    """Replace the moving nodes by the n new ones; returns their ids."""
+def _replace(st, moving, n_moving, wx, wy, first, n, before, after):
+    """Replace the moving nodes by the n new ones at (wx, wy)[first:first+n].
+
+    ``before``/``after``: the nodes on either side of the moving run (-1 at an
+    end of an open chain). Moving ids are reused in order. Returns the new ids.
+    """
     nf, ni, heap, free, cnt, iprm, rng = st[0], st[1], st[2], st[3], st[4], st[12], st[13]
-    h = iprm[I_HALF]
-    moving = 2 * h + 1
     ids = st[16][WI_IDS, :n]
     for j in range(n):
-        if j < moving:
-            ids[j] = seg[BOUNDARY + j]
+        if j < n_moving:
+            ids[j] = moving[j]
             fresh = iprm[I_NOISE_MODE] == PER_MOVE
         else:
             cnt[C_FREE] -= 1
@@ -564,28 +670,44 @@ def _relink(st, seg, wx, wy, n):
         node = ids[j]
         if fresh:
             nf[node, NOISE] = st[11][P_LNOISE] * (2.0 * uniform(rng) - 1.0)
-        nf[node, X] = wx[j + 1]
-        nf[node, Y] = wy[j + 1]
+        nf[node, X] = wx[first + j]
+        nf[node, Y] = wy[first + j]
         ni[node, STATE] = MOBILE
         ni[node, LINK] = -1
-    for j in range(n, moving):
-        node = seg[BOUNDARY + j]
+    for j in range(n, n_moving):
+        node = moving[j]
         heap_remove(heap, nf, ni, cnt, C_HEAP, node)
         ni[node, STATE] = FREE
         ni[node, LINK] = -1
         free[cnt[C_FREE]] = node
         cnt[C_FREE] += 1
-        if cnt[C_HEAD] == node:
-            cnt[C_HEAD] = seg[BOUNDARY - 1]
-    prev = seg[BOUNDARY - 1]
+    prev = before
     for j in range(n):
-        ni[prev, NEXT] = ids[j]
+        if prev >= 0:
+            ni[prev, NEXT] = ids[j]
         ni[ids[j], PREV] = prev
         prev = ids[j]
-    ni[prev, NEXT] = seg[BOUNDARY + moving]
-    ni[seg[BOUNDARY + moving], PREV] = prev
-    cnt[C_NODES] += n - moving
+    ni[prev, NEXT] = after
+    if after >= 0:
+        ni[after, PREV] = prev
+    if before < 0:
+        cnt[C_HEAD] = ids[0]
+    elif ni[cnt[C_HEAD], STATE] == FREE:
+        cnt[C_HEAD] = before
+    if after < 0:
+        cnt[C_TAIL] = ids[n - 1]
+    cnt[C_NODES] += n - n_moving
     return ids
+
+
+@njit(cache=True)
+def _inside(st, wx, wy, first, last):
+    """Are the path points first..last inside the domain (walls included)?"""
+    prm = st[11]
+    for j in range(first, last + 1):
+        if wx[j] < 0.0 or wy[j] < 0.0 or wx[j] > prm[P_WIDTH] or wy[j] > prm[P_HEIGHT]:
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -604,38 +726,64 @@ def step(st):
         cnt[C_STOP] = STOP_STAGNANT
         return STOP_STAGNANT
     ws, wi = st[15], st[16]
-    # the segment i-5 .. i+5
-    seg = wi[WI_SEG, :2 * half + 1]
-    seg[half] = centre
-    for r in range(1, half + 1):
-        seg[half - r] = ni[seg[half - r + 1], PREV]
-        seg[half + r] = ni[seg[half + r - 1], NEXT]
-    # old path: fixed node, the 2h+1 moving nodes, fixed node
-    no = 2 * h + 3
-    ox = ws[W_OX]
-    oy = ws[W_OY]
-    for r in range(no):
-        ox[r] = nf[seg[BOUNDARY - 1 + r], X]
-        oy[r] = nf[seg[BOUNDARY - 1 + r], Y]
-    t, px, py, mx, my = _target_spline(st, seg, ox, oy, no)
+    # the segment i-5 .. i+5 (mirror images past an end of an open chain)
+    sid = wi[WI_SEG]
+    sx = ws[W_LOOPX]  # free until the sweep is rasterized
+    sy = ws[W_LOOPY]
+    walk(st, centre, half, sid, sx, sy)
+    t, px, py, mx, my = _target_spline(st, sid, sx, sy)
     wx = ws[W_NX]
     wy = ws[W_NY]
-    n = _place_nodes(st, t, px, py, mx, my, wx, wy)
-    nw = n + 2
+    nw = _place_nodes(st, t, px, py, mx, my, wx, wy) + 2
+    # old path (fixed node or moving end, moving nodes, fixed node or moving end)
+    lo = half - h - 1
+    hi = half + h + 1
+    shared_start = sid[lo] >= 0
+    shared_end = sid[hi] >= 0
+    if not shared_start:
+        while sid[lo] < 0:
+            lo += 1
+        nw = _clip_to_wall(st, cnt[C_WALL_HEAD], wx, wy, nw, True)
+    if not shared_end:
+        while sid[hi] < 0:
+            hi -= 1
+        nw = _clip_to_wall(st, cnt[C_WALL_TAIL], wx, wy, nw, False)
+    first = 1 if shared_start else 0
+    n = nw - (1 if shared_start else 0) - (1 if shared_end else 0)
+    if n < 1 or not _inside(st, wx, wy, first, first + n - 1):
+        # the move would leave the domain: this node stays where it is
+        stagnate(st, centre)
+        cnt[C_REJECTED] += 1
+        return RUNNING
+    no = hi - lo + 1
+    ox = ws[W_OX]
+    oy = ws[W_OY]
+    moving = wi[WI_MOVING]
+    n_moving = 0
+    for r in range(no):
+        ox[r] = sx[lo + r]
+        oy[r] = sy[lo + r]
+        node = sid[lo + r]
+        if not ((r == 0 and shared_start) or (r == no - 1 and shared_end)):
+            moving[n_moving] = node
+            n_moving += 1
+    before = sid[lo] if shared_start else -1
+    after = sid[hi] if shared_end else -1
+    old_length = 0.0
+    for r in range(no - 1):
+        old_length += np.sqrt((ox[r + 1] - ox[r]) ** 2 + (oy[r + 1] - oy[r]) ** 2)
+    new_length = 0.0
+    for r in range(nw - 1):
+        new_length += np.sqrt((wx[r + 1] - wx[r]) ** 2 + (wy[r + 1] - wy[r]) ** 2)
     # beads swept by the air
     cells = wi[WI_CELLS]
     dareas = ws[W_DAREA]
-    count, darea = _rasterize_sweep(st, ox, oy, no, wx, wy, nw, cells, dareas)
+    count, darea = _rasterize_sweep(st, ox, oy, no, wx, wy, nw, shared_start, shared_end, cells,
+                                    dareas)
     masses = ws[W_MASS, :n]
     masses[:] = 0.0
-    moved, deficit = sweep_cells(st, cells, dareas, count, wx, wy, n, masses)
-    old_length = 0.0
-    for r in range(no - 1):
-        old_length += np.hypot(ox[r + 1] - ox[r], oy[r + 1] - oy[r])
-    new_length = 0.0
-    for r in range(nw - 1):
-        new_length += np.hypot(wx[r + 1] - wx[r], wy[r + 1] - wy[r])
-    ids = _relink(st, seg, wx, wy, n)
+    moved, deficit = sweep_cells(st, cells, dareas, count, wx, wy, first, n, masses)
+    ids = _replace(st, moving, n_moving, wx, wy, first, n, before, after)
     for j in range(n):
         update_geometry(st, ids[j])
     deposit(st, ids, masses, n)
@@ -644,13 +792,15 @@ def step(st):
     # re-evaluate the new nodes and every node whose spline they touch
     for j in range(n):
         evaluate_node(st, ids[j], False)
-    p = seg[BOUNDARY - 1]
-    q = seg[BOUNDARY + 2 * h + 1]
+    p = before
+    q = after
     for _ in range(iprm[I_CURVE]):
-        evaluate_node(st, p, True)
-        evaluate_node(st, q, True)
-        p = ni[p, PREV]
-        q = ni[q, NEXT]
+        if p >= 0:
+            evaluate_node(st, p, True)
+            p = ni[p, PREV]
+        if q >= 0:
+            evaluate_node(st, q, True)
+            q = ni[q, NEXT]
     acc[A_AREA] += darea
     acc[A_PERIM] += new_length - old_length
     acc[A_PMIN] = pmin
@@ -664,24 +814,29 @@ def step(st):
 
 @njit(cache=True)
 def _reached_edge(st, ids, n):
-    """Has the air, or the compact front ahead of it, reached the domain edge?
+    """Has the air, or the compact front ahead of it, reached a stop wall?
 
-    True if a new node is within P_MARGIN of the edge or its link cell (the
-    outer boundary of its front) lies in the outermost ring of cells.
+    True if a new node is within P_MARGIN of a wall whose bit is set in
+    I_STOP_WALLS, or its link cell (the outer boundary of its front) lies in
+    the outermost ring of cells along such a wall.
     """
     nf, ni, conc, prm = st[0], st[1], st[6], st[11]
+    walls = st[12][I_STOP_WALLS]
     ny, nx = conc.shape
     margin = prm[P_MARGIN]
     for j in range(n):
         x = nf[ids[j], X]
         y = nf[ids[j], Y]
-        if x < margin or y < margin or x > prm[P_WIDTH] - margin or y > prm[P_HEIGHT] - margin:
-            return True
         cell = ni[ids[j], LINK]
-        if cell >= 0:
-            ci = cell % nx
-            cj = cell // nx
-            if ci == 0 or cj == 0 or ci == nx - 1 or cj == ny - 1:
+        ci = cell % nx if cell >= 0 else -1
+        cj = cell // nx if cell >= 0 else -1
+        for wall in range(4):
+            if not walls & (1 << wall):
+                continue
+            if wall_distance(x, y, wall, prm[P_WIDTH], prm[P_HEIGHT]) < margin:
+                return True
+            if cell >= 0 and ((wall == LEFT and ci == 0) or (wall == RIGHT and ci == nx - 1)
+                              or (wall == BOTTOM and cj == 0) or (wall == TOP and cj == ny - 1)):
                 return True
     return False
 
