@@ -638,6 +638,8 @@ def _rasterize_sweep(st, ox, oy, no, wx, wy, nw, shared_start, shared_end, cells
     for k in range(n):
         area += px * ly[k] - lx[k] * py
         px, py = lx[k], ly[k]
+    if area <= 0.0:  # the move would not gain air: the caller rejects it
+        return 0, 0.5 * area
     count = rasterize_loop(lx, ly, n, dg, nx, ny, cells, dareas, 0, ws[W_WINDOW])
     if count >= 0:
         return count, 0.5 * area
@@ -780,6 +782,13 @@ def step(st):
     dareas = ws[W_DAREA]
     count, darea = _rasterize_sweep(st, ox, oy, no, wx, wy, nw, shared_start, shared_end, cells,
                                     dareas)
+    if darea <= 0.0:
+        # a move that gains no air (a cusp, where the target spline folds back)
+        # is refused and its centre frozen: otherwise two such moves can undo
+        # each other for ever
+        stagnate(st, centre)
+        cnt[C_REJECTED] += 1
+        return RUNNING
     masses = ws[W_MASS, :n]
     masses[:] = 0.0
     moved, deficit = sweep_cells(st, cells, dareas, count, wx, wy, first, n, masses)
