@@ -14,6 +14,19 @@ from . import __version__, runner, storage
 from .config import Config, ConfigError
 
 
+# named sets of options; explicit options override them
+PRESETS: dict[str, dict[str, Any]] = {
+    # the cell of the paper's section II: 20 cm across, 30 cm long, inlet on a short side
+    "experiment": {"domain.width_mm": 200.0, "domain.height_mm": 300.0},
+}
+
+
+def _with_preset(preset: str | None, options: dict[str, Any]) -> dict[str, Any]:
+    """The preset's values, overridden by the options the user gave."""
+    given = {k: v for k, v in options.items() if v is not None}
+    return {**PRESETS.get(preset or "", {}), **given}
+
+
 class UserError(Exception):
     """A problem with the user's input: printed on one line, exit code 2."""
 
@@ -83,7 +96,11 @@ def build_config(config_file: Path | None, options: dict[str, Any],
 @click.option("--width", "width", type=float, help="domain width, mm [100]")
 @click.option("--height", "height", type=float, help="domain height, mm [100]")
 @click.option("--max-steps", type=int, help="stop after this many steps")
-@click.option("--name", help="run name [radial-phi<phi>-seed<seed>]")
+@click.option("--geometry", type=click.Choice(["radial", "nozzle", "line"]),
+              help="central disc, side nozzle or line drainage [radial]")
+@click.option("--preset", type=click.Choice(sorted(PRESETS)),
+              help="experiment: the paper's 200 x 300 mm cell")
+@click.option("--name", help="run name [<geometry>-phi<phi>-seed<seed>]")
 @click.option("--config", "config_file", type=click.Path(path_type=Path),
               help="TOML config file (see `fingers config`)")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
@@ -91,10 +108,12 @@ def build_config(config_file: Path | None, options: dict[str, Any],
 @click.option("--out", type=click.Path(path_type=Path), help="run directory [runs/<name>]")
 @click.option("--quiet", "-q", is_flag=True, help="no progress output")
 @click.option("--force", is_flag=True, help="overwrite an existing run in --out")
-def run(phi, seed, width, height, max_steps, name, config_file, sets, out, quiet, force) -> None:
+def run(phi, seed, width, height, max_steps, geometry, preset, name, config_file, sets, out,
+        quiet, force) -> None:
     """Run one simulation; write summary.json and pattern.png into the run directory."""
-    options = {"phi": phi, "seed": seed, "domain.width_mm": width, "domain.height_mm": height,
-               "limits.max_steps": max_steps, "name": name}
+    options = _with_preset(preset, {"phi": phi, "seed": seed, "domain.width_mm": width,
+                                    "domain.height_mm": height, "limits.max_steps": max_steps,
+                                    "domain.geometry": geometry, "name": name})
     config = build_config(config_file, options, sets)
     out = out or Path("runs") / config.run_name
     if (out / "run.h5").exists() and not force:
@@ -229,6 +248,8 @@ def _do_sweep(grid, seeds, seed, options, config_file, workers, scheduler, out, 
 @click.option("--width", type=float, help="domain width, mm [100]")
 @click.option("--height", type=float, help="domain height, mm [100]")
 @click.option("--max-steps", type=int, help="stop each run after this many steps")
+@click.option("--geometry", type=click.Choice(["radial", "nozzle", "line"]), help="[radial]")
+@click.option("--preset", type=click.Choice(sorted(PRESETS)), help="the paper's cell")
 @click.option("--config", "config_file", type=click.Path(path_type=Path), help="base TOML config")
 @click.option("--set", "sets", multiple=True, metavar="KEY=V1,V2",
               help="another swept config key, e.g. --set noise.amplitude=0.02,0.05")
@@ -237,11 +258,11 @@ def _do_sweep(grid, seeds, seed, options, config_file, workers, scheduler, out, 
 @click.option("--out", type=click.Path(path_type=Path), default=Path("runs/sweep"),
               show_default=True)
 @click.option("--quiet", "-q", is_flag=True)
-def sweep(phi, seeds, seed, width, height, max_steps, config_file, sets, workers, scheduler,
-          out, quiet) -> None:
+def sweep(phi, seeds, seed, width, height, max_steps, geometry, preset, config_file, sets,
+          workers, scheduler, out, quiet) -> None:
     """Run a grid of simulations over phi, seeds and other keys on Dask."""
-    options = {"domain.width_mm": width, "domain.height_mm": height,
-               "limits.max_steps": max_steps}
+    options = _with_preset(preset, {"domain.width_mm": width, "domain.height_mm": height,
+                                    "limits.max_steps": max_steps, "domain.geometry": geometry})
     rows = _do_sweep(_sweep_grid(phi, sets), seeds, seed, options, config_file, workers,
                      scheduler, out, quiet)
     if any(r["status"] != "done" for r in rows):

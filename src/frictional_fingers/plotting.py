@@ -47,8 +47,7 @@ def plot_pattern(
     ax.imshow(pattern_rgb(concentration, air_mask), origin="lower", extent=extent,
               interpolation="nearest")
     if chain_xy is not None and len(chain_xy):
-        closed = np.vstack([chain_xy, chain_xy[:1]])
-        ax.plot(closed[:, 0], closed[:, 1], lw=0.4, color="tab:red", alpha=0.6)
+        ax.plot(chain_xy[:, 0], chain_xy[:, 1], lw=0.4, color="tab:red", alpha=0.6)
     width = nx * grid_mm
     bar = scale_bar_mm or _nice_length(width / 5)
     ax.add_artist(AnchoredSizeBar(ax.transData, bar, f"{bar:g} mm", "lower right", pad=0.4,

@@ -1,0 +1,72 @@
+"""End-to-end runs of the experiment's cell (200 x 300 mm) for each geometry,
+with the cost per step early and late in the run.
+
+    python benchmarks/experiment_cell.py OUT_DIR [--phi 0.2,0.43] [--geometry nozzle,line,radial]
+
+Writes OUT_DIR/<geometry>-phi<phi>/ (run.h5, summary.json, pattern.png) and
+prints, per run, steps/s over the first and the last fifth of its steps.
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from frictional_fingers import Config, Simulation
+from frictional_fingers.plotting import save_pattern
+
+
+def measure(config: Config, chunk: int = 5000):
+    sim = Simulation(config)
+    sim.step(10)  # compile / load the numba cache outside the timing
+    marks = []
+    while sim.proceed:
+        t0 = time.perf_counter()
+        s0 = sim.steps
+        sim.step(chunk)
+        marks.append((sim.steps - s0, time.perf_counter() - t0, sim.n_nodes))
+    n = max(1, len(marks) // 5)
+
+    def rate(part):
+        steps = sum(m[0] for m in part)
+        wall = sum(m[1] for m in part)
+        return steps / wall if wall > 0 else float("nan")
+
+    return sim, rate(marks[:n]), rate(marks[-n:]), marks[0][2], marks[-1][2]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--phi", default="0.2,0.43")
+    ap.add_argument("--geometry", default="nozzle,line")
+    ap.add_argument("--width", type=float, default=200.0)
+    ap.add_argument("--height", type=float, default=300.0)
+    args = ap.parse_args()
+    rows = []
+    for geometry in args.geometry.split(","):
+        for phi in (float(p) for p in args.phi.split(",")):
+            cfg = Config.build(phi=phi, name=f"{geometry}-phi{phi:g}", **{
+                "domain.geometry": geometry, "domain.width_mm": args.width,
+                "domain.height_mm": args.height})
+            sim, early, late, n0, n1 = measure(cfg)
+            s = sim.summary()
+            out = args.out / cfg.run_name
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "summary.json").write_text(json.dumps(s, indent=2))
+            save_pattern(out / "pattern.png", sim, title=(
+                f"{geometry}, phi = {phi:g}: {s['steps']} steps, Lambda {s['lambda_mm']:.2f} mm "
+                f"(theory {s['lambda_theory_mm']:.2f})"))
+            row = {"geometry": geometry, "phi": phi, "steps": s["steps"], "stop": s["stop_reason"],
+                   "lambda_mm": round(s["lambda_mm"], 3),
+                   "lambda_theory_mm": round(s["lambda_theory_mm"], 3),
+                   "mass_drift": s["mass_relative_drift"], "wall_s": round(s["wall_s"], 1),
+                   "nodes_early": n0, "nodes_late": n1, "steps_per_s_early": round(early),
+                   "steps_per_s_late": round(late), "late_over_early": round(late / early, 3)}
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    (args.out / "experiment_cell.json").write_text(json.dumps(rows, indent=2))
+
+
+if __name__ == "__main__":
+    main()

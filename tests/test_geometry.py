@@ -1,0 +1,129 @@
+"""Side nozzle and line drainage: open chains whose ends slide along walls."""
+
+import numpy as np
+import pytest
+
+from frictional_fingers import Config, Simulation
+from frictional_fingers.analysis import polygon_area, self_crossings
+from frictional_fingers.geometry import air_polygon, initial_interface
+from frictional_fingers.stepper import BOTTOM, LEFT, RIGHT, TOP
+
+
+def make(geometry, phi, width=40.0, height=60.0, seed=0, **kw):
+    return Simulation(Config.build(phi=phi, seed=seed, **{
+        "domain.geometry": geometry, "domain.width_mm": width, "domain.height_mm": height, **kw}))
+
+
+def test_initial_interfaces():
+    noz = initial_interface("nozzle", 40, 60, 3.0, 0.4)
+    assert not noz.closed and noz.head_wall == noz.tail_wall == BOTTOM
+    assert noz.xy[0, 1] == 0.0 and noz.xy[-1, 1] == 0.0
+    np.testing.assert_allclose(np.hypot(noz.xy[:, 0] - 20, noz.xy[:, 1]), 3.0, rtol=1e-12)
+    # air on the left: the half-disc has positive area
+    m = len(noz.xy) - 1  # segments of the inscribed half polygon
+    assert polygon_area(air_polygon("nozzle", noz.xy, 40, 60)) == pytest.approx(
+        0.5 * 9.0 * m * np.sin(np.pi / m), rel=1e-12)
+    line = initial_interface("line", 40, 60, 2.0, 0.4)
+    assert (line.head_wall, line.tail_wall) == (RIGHT, LEFT) and line.stop_walls == (TOP,)
+    assert polygon_area(air_polygon("line", line.xy, 40, 60)) == pytest.approx(80.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("geometry, phi", [("nozzle", 0.2), ("nozzle", 0.43), ("line", 0.2),
+                                           ("line", 0.43)])
+def test_open_chain_run_invariants(geometry, phi):
+    """Over a whole run: ends on their walls (1e-9 mm), no node outside the
+    domain, exact mass, no crossing, incremental area equal to the polygon."""
+    sim = make(geometry, phi)
+    walls = {"nozzle": (BOTTOM, BOTTOM), "line": (RIGHT, LEFT)}[geometry]
+    w, h = 40.0, 60.0
+    dist = {LEFT: lambda p: p[0], RIGHT: lambda p: w - p[0], BOTTOM: lambda p: p[1],
+            TOP: lambda p: h - p[1]}
+    checks = 0
+    while sim.proceed:
+        sim.step(400)
+        xy = sim.chain_xy
+        assert abs(dist[walls[0]](xy[0])) < 1e-9 and abs(dist[walls[1]](xy[-1])) < 1e-9
+        assert xy[:, 0].min() >= 0 and xy[:, 1].min() >= 0
+        assert xy[:, 0].max() <= w and xy[:, 1].max() <= h
+        checks += 1
+    s = sim.summary()
+    assert checks > 3 and s["stop_reason"] in ("edge", "all_stagnant")
+    assert s["mass_relative_drift"] < 1e-9
+    assert s["self_crossings"] == 0
+    assert sim.air_area_mm2 == pytest.approx(s["air_area_mm2"], rel=1e-9)
+    assert sim.perimeter_mm == pytest.approx(s["perimeter_mm"], rel=1e-9)
+
+
+def test_nozzle_ends_slide_along_the_inlet_wall():
+    sim = make("nozzle", 0.3)
+    start = sim.chain_xy[[0, -1], 0].copy()
+    sim.step(3000)
+    now = sim.chain_xy[[0, -1], 0]
+    assert now[0] > start[0] + 1.0 and now[1] < start[1] - 1.0  # both ends moved outward
+
+
+def test_line_stops_at_the_far_side():
+    sim = make("line", 0.3, width=30, height=30)
+    sim.run()
+    assert sim.stop_reason == "edge"
+    xy = sim.chain_xy
+    # the front ahead of the air (at most L_max thick) reached y = H
+    assert 30.0 - xy[:, 1].max() < sim.config.max_thickness
+
+
+def test_curvature_at_an_end_uses_the_mirror():
+    """A straight line meeting the walls at right angles has zero curvature at
+    its ends, and normals that point along the wall."""
+    sim = make("line", 0.3, **{"noise.amplitude": 0.0})
+    from frictional_fingers.chain import KAPPA, NX, NY
+
+    ids = sim.node_ids
+    nf = sim._st[0]
+    assert abs(nf[ids[0], KAPPA]) < 1e-9 and abs(nf[ids[-1], KAPPA]) < 1e-9
+    np.testing.assert_allclose(nf[ids[[0, -1]]][:, [NX, NY]], [[0, 1], [0, 1]], atol=1e-9)
+
+
+def test_open_chain_resume_is_bit_identical():
+    config = Config.build(phi=0.3, seed=4, **{"domain.geometry": "nozzle",
+                                              "domain.width_mm": 40, "domain.height_mm": 60})
+    whole = Simulation(config)
+    whole.run()
+    part = Simulation(config)
+    part.step(1234)
+    resumed = Simulation.from_state(config, part.state())
+    resumed.run()
+    assert np.array_equal(whole.chain_xy, resumed.chain_xy)
+    assert np.array_equal(whole.concentration, resumed.concentration)
+
+
+def test_experiment_preset_and_geometry_options(tmp_path, capsys):
+    import json
+
+    from frictional_fingers.cli import main
+
+    main(["run", "--preset", "experiment", "--geometry", "nozzle", "--max-steps", "200",
+          "--out", str(tmp_path / "r"), "-q"])
+    s = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert (s["width_mm"], s["height_mm"], s["geometry"], s["steps"]) == (200, 300, "nozzle",
+                                                                        200)
+    with pytest.raises(SystemExit) as stop:
+        main(["run", "--geometry", "spiral", "--out", str(tmp_path / "x")])
+    assert stop.value.code == 2
+
+
+def test_too_small_domains_are_refused():
+    from frictional_fingers import ConfigError
+
+    with pytest.raises(ConfigError, match="height_mm"):
+        Config.build(**{"domain.geometry": "line", "domain.height_mm": 2.0})
+    with pytest.raises(ConfigError, match="initial_radius_mm"):
+        Config.build(**{"domain.geometry": "nozzle", "domain.initial_radius_mm": 0.5})
+
+
+@pytest.mark.xfail(strict=True, reason="the physics of issue 6: with the paper's readings one "
+                   "broad finger grows; Lambda is 1.4-1.7x theory at phi = 0.3")
+def test_line_lambda_within_25_percent_of_theory():
+    sim = make("line", 0.3, width=60, height=90)
+    sim.run()
+    s = sim.summary()
+    assert abs(s["lambda_mm"] / s["lambda_theory_mm"] - 1) < 0.25
