@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from frictional_fingers import Config, Simulation
-from frictional_fingers.analysis import polygon_area, self_crossings
+from frictional_fingers.analysis import polygon_area
 from frictional_fingers.geometry import air_polygon, initial_interface
 from frictional_fingers.stepper import BOTTOM, LEFT, RIGHT, TOP
 

@@ -13,7 +13,6 @@ import click
 from . import __version__, runner, storage
 from .config import Config, ConfigError
 
-
 # named sets of options; explicit options override them
 PRESETS: dict[str, dict[str, Any]] = {
     # the cell of the paper's section II: 20 cm across, 30 cm long, inlet on a short side

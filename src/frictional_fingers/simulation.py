@@ -21,7 +21,6 @@ from . import __version__, chain, stepper, theory
 from .analysis import polygon_area, polygon_perimeter, self_crossings
 from .chain import KEY, MOBILE, NEXT, PREV, STAGNANT, STATE, X, Y
 from .config import Config
-from .geometry import air_polygon, initial_interface
 from .field import (
     AIR,
     bead_mass,
@@ -30,6 +29,7 @@ from .field import (
     initial_flags,
     rasterize_polygon,
 )
+from .geometry import air_polygon, initial_interface
 from .laws import LAWS
 from .rng import new_state, uniform
 

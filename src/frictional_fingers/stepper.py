@@ -715,7 +715,7 @@ def _inside(st, wx, wy, first, last):
 @njit(cache=True)
 def step(st):
     """Advance the interface by one segment move; returns a step result code."""
-    nf, ni, cnt, acc, prm, iprm = st[0], st[1], st[4], st[5], st[11], st[12]
+    ni, cnt, acc, prm, iprm = st[1], st[4], st[5], st[11], st[12]
     h = iprm[I_HALF]
     half = h + BOUNDARY
     if cnt[C_NODES] < 2 * half + 3:
