@@ -63,6 +63,26 @@ from frictional_fingers.chain import LINK, MOBILE, NEXT, PREV, STATE, X, Y
 S = stepper
 # the stepper's source as imported (the file may be edited while this runs)
 STEPPER_SOURCE = Path(stepper.__file__).read_text()
+
+
+def _params(name):
+    fn = getattr(stepper, name, None)
+    try:
+        return tuple(inspect.signature(fn.py_func).parameters)
+    except (AttributeError, TypeError, ValueError):
+        return ()
+
+
+# the internal signatures the isolated move-part timings know (sections 1, 4):
+# 1 = up to 8098fbe (closed chain), 2 = with open chains (walk, shared ends)
+MOVE_API = {
+    (("st", "seg", "ox", "oy", "no"),
+     ("st", "ox", "oy", "no", "wx", "wy", "nw", "cells", "dareas")): 1,
+    (("st", "sid", "sx", "sy"),
+     ("st", "ox", "oy", "no", "wx", "wy", "nw", "shared_start", "shared_end", "cells",
+      "dareas")): 2,
+}.get((_params("_target_spline"), _params("_rasterize_sweep")), 0)
+SEG_WIDTH = int(getattr(stepper, "WS_WIDTH", 64))
 # the state arrays proper (the tuple may carry scratch arrays after them)
 N_STATE = len(getattr(simulation, "STATE_ARRAYS", ())) or 14
 
@@ -249,39 +269,97 @@ def _segment(st, centre, seg, ox, oy):
 
 
 @njit
-def h_move_parts(st, centres, reps):
-    """Ticks of [segment build, _target_spline, _place_nodes, _rasterize_sweep]
-    over segments centred on ``centres``; only scratch changes. Also returns
-    the mean number of cells touched and of new nodes."""
-    iprm = st[12]
-    h = iprm[S.I_HALF]
+def _move_v1(st, centre, seg, sx, sy, ox, oy, wx, wy, cells, dareas, ticks):
+    """One move's geometry, API 1: returns (new nodes, swept cells, old points)."""
+    seg = seg[: 2 * (st[12][S.I_HALF] + S.BOUNDARY) + 1]  # its length is the segment's
+    t0 = rdtsc()
+    no = _segment(st, centre, seg, ox, oy)
+    t1 = rdtsc()
+    t, px, py, mx, my = S._target_spline(st, seg, ox, oy, no)
+    t2 = rdtsc()
+    n = S._place_nodes(st, t, px, py, mx, my, wx, wy)
+    t3 = rdtsc()
+    count = S._rasterize_sweep(st, ox, oy, no, wx, wy, n + 2, cells, dareas)[0]
+    t4 = rdtsc()
+    ticks[0] += t1 - t0
+    ticks[1] += t2 - t1
+    ticks[2] += t3 - t2
+    ticks[3] += t4 - t3
+    return n, count, no
+
+
+@njit
+def _move_v2(st, centre, seg, sx, sy, ox, oy, wx, wy, cells, dareas, ticks):
+    """One move's geometry, API 2 (closed chain: both ends shared)."""
+    h = st[12][S.I_HALF]
     half = h + S.BOUNDARY
+    t0 = rdtsc()
+    S.walk(st, centre, half, seg, sx, sy)
+    lo = half - h - 1
     no = 2 * h + 3
-    seg = np.empty(2 * half + 1, np.int64)
+    for r in range(no):  # the rasterizer reuses sx, sy as scratch
+        ox[r] = sx[lo + r]
+        oy[r] = sy[lo + r]
+    t1 = rdtsc()
+    t, px, py, mx, my = S._target_spline(st, seg, sx, sy)
+    t2 = rdtsc()
+    n = S._place_nodes(st, t, px, py, mx, my, wx, wy)
+    t3 = rdtsc()
+    count = S._rasterize_sweep(st, ox, oy, no, wx, wy, n + 2, True, True, cells, dareas)[0]
+    t4 = rdtsc()
+    ticks[0] += t1 - t0
+    ticks[1] += t2 - t1
+    ticks[2] += t3 - t2
+    ticks[3] += t4 - t3
+    return n, count, no
+
+
+_move = _move_v2 if MOVE_API == 2 else _move_v1
+
+
+@njit
+def _rasterize_v1(st, ox, oy, no, wx, wy, nw, cells, dareas):
+    return S._rasterize_sweep(st, ox, oy, no, wx, wy, nw, cells, dareas)[0]
+
+
+@njit
+def _rasterize_v2(st, ox, oy, no, wx, wy, nw, cells, dareas):
+    return S._rasterize_sweep(st, ox, oy, no, wx, wy, nw, True, True, cells, dareas)[0]
+
+
+_rasterize = _rasterize_v2 if MOVE_API == 2 else _rasterize_v1
+
+
+@njit
+def _move_buffers(st):
+    iprm = st[12]
+    no = 2 * iprm[S.I_HALF] + 3
+    w = iprm[S.I_MAX_NEW] + 2
+    seg = np.empty(SEG_WIDTH, np.int64)
+    sx = np.empty(SEG_WIDTH)
+    sy = np.empty(SEG_WIDTH)
     ox = np.empty(no)
     oy = np.empty(no)
-    wx = np.empty(iprm[S.I_MAX_NEW] + 2)
-    wy = np.empty(iprm[S.I_MAX_NEW] + 2)
-    cells = np.empty(64 * (no + iprm[S.I_MAX_NEW] + 2), np.int64)
+    wx = np.empty(SEG_WIDTH)
+    wy = np.empty(SEG_WIDTH)
+    cells = np.empty(64 * (no + w), np.int64)
     dareas = np.empty(cells.shape[0])
+    return seg, sx, sy, ox, oy, wx, wy, cells, dareas
+
+
+@njit
+def h_move_parts(st, centres, reps):
+    """Ticks of [segment and old path, _target_spline, _place_nodes,
+    _rasterize_sweep] over segments centred on ``centres``; only scratch
+    changes. Also returns the mean number of cells touched and of new nodes."""
+    seg, sx, sy, ox, oy, wx, wy, cells, dareas = _move_buffers(st)
     ticks = np.zeros(4, np.int64)
     cells_total = 0
     new_total = 0
     for _ in range(reps):
         for c in range(centres.shape[0]):
-            t0 = rdtsc()
-            _segment(st, centres[c], seg, ox, oy)
-            t1 = rdtsc()
-            t, px, py, mx, my = S._target_spline(st, seg, ox, oy, no)
-            t2 = rdtsc()
-            n = S._place_nodes(st, t, px, py, mx, my, wx, wy)
-            t3 = rdtsc()
-            count, darea = S._rasterize_sweep(st, ox, oy, no, wx, wy, n + 2, cells, dareas)
-            t4 = rdtsc()
-            ticks[0] += t1 - t0
-            ticks[1] += t2 - t1
-            ticks[2] += t3 - t2
-            ticks[3] += t4 - t3
+            n, count, no = _move(st, centres[c], seg, sx, sy, ox, oy, wx, wy, cells, dareas,
+                                 ticks)
             cells_total += count
             new_total += n
     calls = reps * centres.shape[0]
@@ -359,6 +437,9 @@ def isolation(sim, tpu: float, quick: bool) -> dict:
     except Exception as err:
         res["pick (settled)"] = {"error": f"{type(err).__name__}: {err}"}
     try:
+        if not MOVE_API:
+            raise RuntimeError("internal signatures of _target_spline/_rasterize_sweep not "
+                               "known to this script (section 3 times these statements)")
         mreps = max(reps // 10, 2)
         stc = copy_state(st)
         h_move_parts(stc, centres[:2], 1)
@@ -377,7 +458,7 @@ def isolation(sim, tpu: float, quick: bool) -> dict:
         out["mean_new_nodes"] = mean_new
         out["mean_swept_cells"] = mean_cells
     except Exception as err:
-        res["move parts"] = {"error": f"{type(err).__name__}: {err}"}
+        res["move parts"] = {"error": f"{type(err).__name__}: {err}"[:300]}
     try:
         m = 2 * int(st[12][S.I_HALF]) + 1
         order = {int(n): k for k, n in enumerate(ids)}
@@ -606,7 +687,8 @@ def _child_nrt(steps: int) -> dict:
         a = rtsys.get_allocation_stats().alloc
         h_move_parts(stc, centres, 1)
         b = rtsys.get_allocation_stats().alloc
-        out["_target_spline+_place_nodes+_rasterize_sweep"] = (b - a - 1) / len(centres)
+        own = 10  # the harness's own buffers
+        out["_target_spline+_place_nodes+_rasterize_sweep"] = (b - a - own) / len(centres)
     except Exception as err:
         out["_target_spline+_place_nodes+_rasterize_sweep"] = str(err)
     measure("step", a_steps, copy_state(sim._st), 1000, 1000)
@@ -761,20 +843,13 @@ def sweep_coverage(ox, oy, no, wx, wy, nw, dg, nx, ny, buf, cells, dareas):
 @njit
 def _sweep_paths(st, centres, OX, OY, WX, WY, NW):
     """Old and new paths of the segments centred on ``centres``."""
-    iprm = st[12]
-    h = iprm[S.I_HALF]
-    no = 2 * h + 3
-    seg = np.empty(2 * (h + S.BOUNDARY) + 1, np.int64)
-    ox = np.empty(no)
-    oy = np.empty(no)
-    wx = np.empty(iprm[S.I_MAX_NEW] + 2)
-    wy = np.empty(iprm[S.I_MAX_NEW] + 2)
+    seg, sx, sy, ox, oy, wx, wy, cells, dareas = _move_buffers(st)
+    ticks = np.zeros(4, np.int64)
+    no = 0
     for c in range(centres.shape[0]):
-        _segment(st, centres[c], seg, ox, oy)
-        t, px, py, mx, my = S._target_spline(st, seg, ox, oy, no)
-        n = S._place_nodes(st, t, px, py, mx, my, wx, wy)
-        OX[c, :no] = ox
-        OY[c, :no] = oy
+        n, count, no = _move(st, centres[c], seg, sx, sy, ox, oy, wx, wy, cells, dareas, ticks)
+        OX[c, :no] = ox[:no]
+        OY[c, :no] = oy[:no]
         WX[c, : n + 2] = wx[: n + 2]
         WY[c, : n + 2] = wy[: n + 2]
         NW[c] = n + 2
@@ -796,8 +871,7 @@ def h_sweep(st, OX, OY, WX, WY, NW, no, coverage, reps):
                 count = sweep_coverage(OX[c], OY[c], no, WX[c], WY[c], NW[c], dg, nx, ny, buf,
                                        cells, dareas)
             else:
-                count = S._rasterize_sweep(st, OX[c], OY[c], no, WX[c], WY[c], NW[c], cells,
-                                           dareas)[0]
+                count = _rasterize(st, OX[c], OY[c], no, WX[c], WY[c], NW[c], cells, dareas)
             tot += count
     return rdtsc() - t0, tot
 
@@ -815,7 +889,7 @@ def sweep_difference(st, OX, OY, WX, WY, NW, no):
     buf = np.empty((WX.shape[1] + no, WX.shape[1] + no + 2))
     worst = 0.0
     for c in range(OX.shape[0]):
-        n1 = S._rasterize_sweep(st, OX[c], OY[c], no, WX[c], WY[c], NW[c], c1, a1)[0]
+        n1 = _rasterize(st, OX[c], OY[c], no, WX[c], WY[c], NW[c], c1, a1)
         n2 = sweep_coverage(OX[c], OY[c], no, WX[c], WY[c], NW[c], dg, nx, ny, buf, c2, a2)
         for p in range(n1):
             v = 0.0
@@ -835,8 +909,10 @@ def sweep_difference(st, OX, OY, WX, WY, NW, no):
 def what_if(sim, tpu: float, quick: bool) -> dict:
     st = sim._st
     out = {}
-    # the triangle-strip rasterizer versus an accumulation buffer
+    # the package's rasterizer versus an accumulation buffer written here
     try:
+        if not MOVE_API:
+            raise RuntimeError("internal signature of _rasterize_sweep not known to this script")
         stc = copy_state(st)
         centres = segment_centres(sim)
         k = len(centres)

@@ -1,6 +1,6 @@
 """Throughput benchmarks of the frictional-fingers simulator.
 
-    .venv/bin/python benchmarks/run_benchmarks.py            # full run, ~1.5-2 min
+    .venv/bin/python benchmarks/run_benchmarks.py            # full run, ~75 s
     .venv/bin/python benchmarks/run_benchmarks.py --quick    # smoke check, < 1 min
     .venv/bin/python benchmarks/run_benchmarks.py --json bench.json
 

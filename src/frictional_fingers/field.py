@@ -421,7 +421,9 @@ def add_beads(conc, air, flags, flat, mass):
 
 def initial_flags(conc: np.ndarray, air: np.ndarray) -> np.ndarray:
     """flags of a field: AIR where air >= 1/2, COMPACT where conc >= FULL."""
-    return ((air >= AIR_MASK_FRACTION) * AIR + (conc >= FULL) * COMPACT).astype(np.uint8)
+    flags = (air >= AIR_MASK_FRACTION).astype(np.uint8)  # AIR == 1
+    flags[conc >= FULL] |= COMPACT
+    return flags
 
 
 def bead_mass(conc: np.ndarray, air: np.ndarray, dg: float) -> float:

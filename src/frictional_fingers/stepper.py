@@ -128,15 +128,55 @@ def _mirror(x, y, wall, width, height):
     return x, 2.0 * height - y
 
 
+@njit(cache=True, inline="always")
+def _gather(nf, ni, cnt, prm, node, k, xs, ys):
+    """Positions of node and its k neighbours on each side into xs, ys[:2k+1],
+    continued past an end of an open chain by its mirror image (see walk)."""
+    xs[k] = nf[node, X]
+    ys[k] = nf[node, Y]
+    p = node
+    q = node
+    back = k
+    ahead = k
+    for r in range(1, k + 1):
+        if back == k:
+            p = ni[p, PREV]
+            if p < 0:
+                back = r - 1
+            else:
+                xs[k - r] = nf[p, X]
+                ys[k - r] = nf[p, Y]
+        if ahead == k:
+            q = ni[q, NEXT]
+            if q < 0:
+                ahead = r - 1
+            else:
+                xs[k + r] = nf[q, X]
+                ys[k + r] = nf[q, Y]
+    if back < k or ahead < k:
+        _fill_mirrors(cnt, prm, k, back, ahead, xs, ys)
+
+
 @njit(cache=True)
-def walk(st, node, k, ids, xs, ys):
+def _fill_mirrors(cnt, prm, k, back, ahead, xs, ys):
+    for r in range(back + 1, k + 1):  # offset -r mirrors offset r - 2 back
+        src = k - 2 * back + r
+        xs[k - r], ys[k - r] = _mirror(xs[src], ys[src], cnt[C_WALL_HEAD], prm[P_WIDTH],
+                                       prm[P_HEIGHT])
+    for r in range(ahead + 1, k + 1):
+        src = k + 2 * ahead - r
+        xs[k + r], ys[k + r] = _mirror(xs[src], ys[src], cnt[C_WALL_TAIL], prm[P_WIDTH],
+                                       prm[P_HEIGHT])
+
+
+@njit(cache=True)
+def walk(nf, ni, cnt, prm, node, k, ids, xs, ys):
     """Node ``node`` and k neighbours on each side, ids[:2k+1] and positions.
 
     Past an end of an open chain the chain continues as its mirror image in
     the end's wall (id -1): the interface meets a wall at a right angle and
     its curvature and normal near the wall are those of the mirrored curve.
     """
-    nf, ni, cnt, prm = st[0], st[1], st[4], st[11]
     ids[k] = node
     xs[k] = nf[node, X]
     ys[k] = nf[node, Y]
@@ -174,12 +214,13 @@ def walk(st, node, k, ids, xs, ys):
 
 @njit(cache=True, inline="always")
 def update_geometry(st, node):
-    """Curvature and outward normal of ``node`` from its local spline."""
-    nf, ws = st[0], st[15]
+    """Curvature and outward normal of ``node`` from its local spline (with
+    the chain's mirror images near an end of an open chain)."""
+    nf, ni, ws = st[0], st[1], st[15]
     k = st[12][I_CURVE]
     xs = ws[W_GX]
     ys = ws[W_GY]
-    walk(st, node, k, st[16][WI_GATHER], xs, ys)
+    _gather(nf, ni, st[4], st[11], node, k, xs, ys)
     kappa, tx, ty = curvature_with(xs, ys, 2 * k + 1, k, ws[W_GWORK:W_GWORK + 8])
     nf[node, KAPPA] = kappa
     nf[node, NX] = ty
@@ -732,7 +773,7 @@ def step(st):
     sid = wi[WI_SEG]
     sx = ws[W_LOOPX]  # free until the sweep is rasterized
     sy = ws[W_LOOPY]
-    walk(st, centre, half, sid, sx, sy)
+    walk(st[0], ni, cnt, prm, centre, half, sid, sx, sy)
     t, px, py, mx, my = _target_spline(st, sid, sx, sy)
     wx = ws[W_NX]
     wy = ws[W_NY]
