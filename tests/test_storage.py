@@ -40,8 +40,8 @@ def test_layout(finished):
         snaps = sorted(f["snapshots"])
         assert snaps[0] == "000000"
         g = f["snapshots"][snaps[-1]]
-        assert {"chain_xy", "node_state", "concentration", "air_fraction"} <= set(g)
-        assert g["concentration"].compression == "gzip"
+        assert {"chain_xy", "node_state", "concentration_change", "air_fraction", "window"} <= set(g)
+        assert g["concentration_change"].compression == "gzip"
         assert "checkpoint" in f
         assert json.loads(f.attrs["summary"])["steps"] == summary["steps"]
 
@@ -228,10 +228,27 @@ def test_run_file_does_not_grow_with_checkpoints(tmp_path):
     config = small(**{"output.snapshot_every_air_mm2": None})
     sim = Simulation(config)
     writer = RunWriter(tmp_path / "run.h5")
-    writer.create(config)
+    writer.create(sim, False, {})
     sizes = []
     for _ in range(4):
         sim.step(200)
         writer.write(sim, [], {})
         sizes.append(os.path.getsize(tmp_path / "run.h5"))
     assert sizes[-1] - sizes[1] < 200_000  # only the series rows grow
+
+
+def test_snapshot_field_round_trip(tmp_path):
+    """A snapshot's concentration is stored as a float32 change from the
+    reference field: it reads back to within float32 rounding (1e-6)."""
+    from frictional_fingers.storage import RunWriter, snapshot_of
+
+    config = small()
+    sim = Simulation(config)
+    writer = RunWriter(tmp_path / "run.h5")
+    writer.create(sim, False, {})
+    sim.step(3000)
+    writer.write(sim, [snapshot_of(sim, writer.reference)], {})
+    snap = open_run(tmp_path).snapshot(0)
+    np.testing.assert_allclose(snap.concentration, sim.concentration, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(snap.air_fraction, sim.air_fraction, rtol=0, atol=1e-6)
+    assert np.array_equal(snap.chain_xy, sim.chain_xy)

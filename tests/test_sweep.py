@@ -63,9 +63,9 @@ def test_unfinished_run_is_resumed(tmp_path):
     out.mkdir(parents=True)
     (out / "config.toml").write_text(point.config.to_toml())
     sim = Simulation(point.config)
-    sim.step(ref["steps"] // 2)
     writer = RunWriter(out / "run.h5")
-    writer.create(point.config)
+    writer.create(sim, False, {})
+    sim.step(ref["steps"] // 2)
     writer.write(sim, [], {})
     (row,) = run_sweep([point], tmp_path / "sweep", workers=1)
     assert row["status"] == "done" and row["steps"] == ref["steps"]

@@ -124,7 +124,8 @@ class Output(_Section):
 
     series_every_steps: int = Field(10, ge=1, description="time-series row every N steps")
     snapshot_every_air_mm2: float | None = Field(
-        50.0, gt=0, description="snapshot each time the air area grows by this, mm^2"
+        None, gt=0, description="snapshot each time the air area grows by this, mm^2 "
+        "(default: 1 % of the domain's area)"
     )
     snapshot_every_steps: int | None = Field(None, ge=1, description="snapshot every N steps")
     checkpoint_every_s: float = Field(30.0, gt=0, description="checkpoint interval, wall s")

@@ -20,7 +20,7 @@ import numpy as np
 
 from .config import Config
 from .simulation import Simulation
-from .storage import RUN_FILE, RunWriter, Snapshot, open_run, snapshot_of
+from .storage import RUN_FILE, RunWriter, open_run, snapshot_of
 
 CHUNK_STEPS = 2000  # steps between looks at signals, progress and checkpoints
 
@@ -39,7 +39,8 @@ class Schedule:
 
     def __init__(self, config: Config, state: dict[str, float] | None = None):
         out = config.output
-        self.every_air = out.snapshot_every_air_mm2
+        d = config.domain
+        self.every_air = out.snapshot_every_air_mm2 or 0.01 * d.width_mm * d.height_mm
         self.every_steps = out.snapshot_every_steps
         state = state or {}
         self.next_air = state.get("next_snapshot_air_mm2", np.inf)
@@ -124,10 +125,11 @@ def run_to_directory(config: Config, out: Path, quiet: bool = True) -> dict[str,
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.toml").write_text(config.to_toml())
     writer = RunWriter(out / RUN_FILE)
-    writer.create(config)
     sim = Simulation(config)
     schedule = Schedule(config)
-    return _drive(sim, schedule, writer, out, quiet, first_snapshot=True)
+    schedule.start(sim)
+    writer.create(sim, True, schedule.state())
+    return _drive(sim, schedule, writer, out, quiet)
 
 
 def resume_directory(out: Path, quiet: bool = True) -> dict[str, Any]:
@@ -136,21 +138,16 @@ def resume_directory(out: Path, quiet: bool = True) -> dict[str, Any]:
     data = open_run(out)
     sim, schedule_state = data.resume()
     schedule = Schedule(data.config, schedule_state)
-    return _drive(sim, schedule, RunWriter(data.path), out, quiet, first_snapshot=False)
+    return _drive(sim, schedule, RunWriter(data.path), out, quiet)
 
 
-def _drive(sim: Simulation, schedule: Schedule, writer: RunWriter, out: Path, quiet: bool,
-           first_snapshot: bool) -> dict[str, Any]:
-    pending: list[Snapshot] = []
-    if first_snapshot:
-        pending.append(snapshot_of(sim))
-        schedule.start(sim)
+def _drive(sim: Simulation, schedule: Schedule, writer: RunWriter, out: Path,
+           quiet: bool) -> dict[str, Any]:
+    pending: list = []
     progress = None if quiet or not sys.stderr.isatty() else Progress()
     interval = sim.config.output.checkpoint_every_s
     last_write = time.perf_counter()
     with _catch_signals() as caught:
-        writer.write(sim, pending, schedule.state())
-        pending = []
         while sim.proceed:
             until = schedule.next_air if np.isfinite(schedule.next_air) else None
             steps = CHUNK_STEPS
@@ -158,7 +155,7 @@ def _drive(sim: Simulation, schedule: Schedule, writer: RunWriter, out: Path, qu
                 steps = int(max(1, min(steps, schedule.next_step - sim.steps)))
             sim.step(steps, until_air_mm2=until)
             if schedule.due(sim) or not sim.proceed:
-                pending.append(snapshot_of(sim))
+                pending.append(snapshot_of(sim, writer.reference))
                 schedule.advance(sim)
             if progress is not None:
                 progress(sim)

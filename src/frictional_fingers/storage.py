@@ -7,13 +7,18 @@ Layout of ``DIR/run.h5`` (format version 1)::
                           config (TOML), seed, summary (JSON, once finished)
     /series/<column>      1-D, one row per recorded step: step, air_area_mm2,
                           perimeter_mm, p_min_mm, nodes, stagnant_nodes
+    /reference_concentration  (ny, nx) float64: the bead field at the start
     /snapshots/<k>        k = 000000, 000001, ...; attrs step, air_area_mm2, time_s
-        chain_xy          (N, 2) float64, mm, chain order (counter-clockwise)
+        chain_xy          (N, 2) float64, mm, chain order (air on the left)
         node_state        (N,) int8, 1 mobile, 2 stagnant
-        concentration     (ny, nx) float32, gzip: bead concentration f
-        air_fraction      (ny, nx) float32, gzip: air-covered fraction of each cell
-    /checkpoint/<array>   the complete state (float64/int64, exact); attrs:
-                          step, mass_initial, air_initial_mm2, wall_s, code,
+        window            int64 [j0, j1, i0, i1]: the rows and columns stored (the
+                          pattern's bounding box plus L_max; zero change outside)
+        concentration_change  (j1 - j0, i1 - i0) float32, gzip: f minus the
+                          reference in the window
+        air_fraction      (j1 - j0, i1 - i0) float32, gzip: air-covered fraction
+    /checkpoint/<array>   the complete state (float64/int64, exact) at the last
+                          checkpoint before the run finished; attrs: step,
+                          mass_initial, air_initial_mm2, wall_s, code,
                           next_snapshot_air_mm2, next_snapshot_step
 
 The file is only ever replaced whole: each write goes to a copy that is then
@@ -77,10 +82,41 @@ class Snapshot:
         return self.air_fraction >= 0.5
 
 
-def snapshot_of(sim) -> Snapshot:
-    return Snapshot(sim.steps, sim.air_area_mm2, sim.time_s, sim.chain_xy, sim.node_state,
-                    sim.concentration.astype(np.float32),
-                    sim.air_fraction.astype(np.float32))
+@dataclass
+class _Pending:
+    """A snapshot waiting to be written: the fields in a window only."""
+
+    step: int
+    air_area_mm2: float
+    time_s: float
+    chain_xy: np.ndarray
+    node_state: np.ndarray
+    window: np.ndarray
+    change: np.ndarray
+    air: np.ndarray
+
+
+def snapshot_of(sim, reference: np.ndarray) -> _Pending:
+    """The state of ``sim`` to be stored, its fields cut to the window around
+    the pattern where they can differ from ``reference`` and from no air."""
+    from .stepper import C_FALLBACK
+
+    xy = sim.chain_xy
+    dg = sim.grid_mm
+    ny, nx = reference.shape
+    if sim._st[4][C_FALLBACK] > 0:  # a deposit may have gone anywhere
+        j0, j1, i0, i1 = 0, ny, 0, nx
+    else:
+        pad = sim.config.max_thickness + 3 * dg
+        i0 = max(int((xy[:, 0].min() - pad) / dg), 0)
+        i1 = min(int((xy[:, 0].max() + pad) / dg) + 1, nx)
+        j0 = max(int((xy[:, 1].min() - pad) / dg), 0)
+        j1 = min(int((xy[:, 1].max() + pad) / dg) + 1, ny)
+    win = (slice(j0, j1), slice(i0, i1))
+    change = (sim.concentration[win] - reference[win]).astype(np.float32)
+    return _Pending(sim.steps, sim.air_area_mm2, sim.time_s, xy, sim.node_state,
+                    np.array([j0, j1, i0, i1], np.int64), change,
+                    sim.air_fraction[win].astype(np.float32))
 
 
 class RunWriter:
@@ -88,9 +124,24 @@ class RunWriter:
 
     def __init__(self, path: Path):
         self.path = Path(path)
+        self._reference: np.ndarray | None = None
 
-    def create(self, config: Config) -> None:
+    @property
+    def reference(self) -> np.ndarray:
+        """The bead field that snapshots are stored against."""
+        if self._reference is None:
+            with _open(self.path) as f:
+                self._reference = f["reference_concentration"][()]
+        return self._reference
+
+    def create(self, sim, first_snapshot: bool, schedule: dict[str, float]) -> None:
+        """A new run file for ``sim`` with its first snapshots and a checkpoint.
+
+        The bead field of ``sim`` now is the reference snapshots are stored
+        against.
+        """
         h5py = _h5py()
+        config = sim.config
         tmp = self.path.with_name(self.path.name + ".tmp")
         with h5py.File(tmp, "w") as f:
             f.attrs["format"] = FORMAT
@@ -104,36 +155,47 @@ class RunWriter:
                 g.create_dataset(name, shape=(0,), maxshape=(None,), dtype="f8",
                                  chunks=(4096,))
             f.create_group("snapshots")
+            self._reference = sim.concentration.copy()
+            f.create_dataset("reference_concentration", data=self._reference,
+                             compression="gzip", compression_opts=1, shuffle=True)
+            snaps = [snapshot_of(sim, self._reference)] if first_snapshot else []
+            self._fill(f, sim, snaps, schedule, None)
         _replace(tmp, self.path)
 
-    def write(self, sim, snapshots: list[Snapshot], schedule: dict[str, float],
+    def write(self, sim, snapshots: list[_Pending], schedule: dict[str, float],
               summary: dict[str, Any] | None = None) -> None:
         """Append the new series rows and ``snapshots``, replace the checkpoint."""
         h5py = _h5py()
         tmp = self.path.with_name(self.path.name + ".tmp")
         shutil.copyfile(self.path, tmp)
         with h5py.File(tmp, "a") as f:
-            series = sim.series_array()
-            g = f["series"]
-            done = g[stepper.SERIES[0]].shape[0]
-            for k, name in enumerate(stepper.SERIES):
-                g[name].resize((series.shape[0],))
-                g[name][done:] = series[done:, k]
-            snaps = f["snapshots"]
-            for snap in snapshots:
-                s = snaps.create_group(f"{len(snaps):06d}")
-                s.attrs["step"] = snap.step
-                s.attrs["air_area_mm2"] = snap.air_area_mm2
-                s.attrs["time_s"] = snap.time_s
-                s.create_dataset("chain_xy", data=snap.chain_xy)
-                s.create_dataset("node_state", data=snap.node_state.astype(np.int8))
-                for name in ("concentration", "air_fraction"):
-                    s.create_dataset(name, data=getattr(snap, name), compression="gzip",
-                                     compression_opts=4, shuffle=True)
-            _write_checkpoint(f, sim.state(), schedule)
-            if summary is not None:
-                f.attrs["summary"] = json.dumps(summary)
+            self._fill(f, sim, snapshots, schedule, summary)
         _replace(tmp, self.path)
+
+    def _fill(self, f, sim, snapshots, schedule, summary) -> None:
+        series = sim.series_array()
+        g = f["series"]
+        done = g[stepper.SERIES[0]].shape[0]
+        for k, name in enumerate(stepper.SERIES):
+            g[name].resize((series.shape[0],))
+            g[name][done:] = series[done:, k]
+        snaps = f["snapshots"]
+        for snap in snapshots:
+            s = snaps.create_group(f"{len(snaps):06d}")
+            s.attrs["step"] = snap.step
+            s.attrs["air_area_mm2"] = snap.air_area_mm2
+            s.attrs["time_s"] = snap.time_s
+            s.create_dataset("chain_xy", data=snap.chain_xy)
+            s.create_dataset("node_state", data=snap.node_state.astype(np.int8))
+            s.create_dataset("window", data=snap.window)
+            for name, data in (("concentration_change", snap.change),
+                               ("air_fraction", snap.air)):
+                s.create_dataset(name, data=data, compression="gzip", compression_opts=1,
+                                 shuffle=True)
+        if summary is None:
+            _write_checkpoint(f, sim.state(), schedule)
+        else:  # finished: nothing to resume, the last checkpoint is left as it was
+            f.attrs["summary"] = json.dumps(summary)
 
 
 def _write_checkpoint(f, state: dict[str, Any], schedule: dict[str, float]) -> None:
@@ -172,6 +234,7 @@ class RunData:
     attrs: dict[str, Any]
     series: dict[str, np.ndarray]
     snapshot_info: list[dict[str, float]] = field(default_factory=list)
+    _reference: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def summary(self) -> dict[str, Any] | None:
@@ -190,9 +253,16 @@ class RunData:
         k %= n
         with _open(self.path) as f:
             g = f["snapshots"][f"{k:06d}"]
+            if self._reference is None:
+                self._reference = f["reference_concentration"][()]
+            j0, j1, i0, i1 = g["window"][()]
+            conc = self._reference.copy()
+            conc[j0:j1, i0:i1] += g["concentration_change"][()]
+            air = np.zeros(conc.shape, np.float32)
+            air[j0:j1, i0:i1] = g["air_fraction"][()]
             return Snapshot(int(g.attrs["step"]), float(g.attrs["air_area_mm2"]),
                             float(g.attrs["time_s"]), g["chain_xy"][()], g["node_state"][()],
-                            g["concentration"][()], g["air_fraction"][()])
+                            conc, air)
 
     def snapshots(self):
         """All snapshots, in order (read one at a time)."""
