@@ -40,7 +40,8 @@ def test_layout(finished):
         snaps = sorted(f["snapshots"])
         assert snaps[0] == "000000"
         g = f["snapshots"][snaps[-1]]
-        assert {"chain_xy", "node_state", "concentration_change", "air_fraction", "window"} <= set(g)
+        want = {"chain_xy", "node_state", "concentration_change", "air_fraction", "window"}
+        assert want <= set(g)
         assert g["concentration_change"].compression == "gzip"
         assert "checkpoint" in f
         assert json.loads(f.attrs["summary"])["steps"] == summary["steps"]
