@@ -69,14 +69,12 @@ class Schedule:
 class Progress:
     """A status line on a terminal, rewritten in place."""
 
-    def __init__(self, stream=None):
+    def __init__(self, stream=None, steps: int = 0):
         self.stream = stream or sys.stderr
         self.t0 = time.perf_counter()
-        self.steps0: int | None = None
+        self.steps0 = steps
 
     def __call__(self, sim: Simulation) -> None:
-        if self.steps0 is None:
-            self.steps0 = sim.steps
         elapsed = time.perf_counter() - self.t0
         rate = (sim.steps - self.steps0) / elapsed if elapsed > 0 else 0.0
         self.stream.write(
@@ -144,7 +142,7 @@ def resume_directory(out: Path, quiet: bool = True) -> dict[str, Any]:
 def _drive(sim: Simulation, schedule: Schedule, writer: RunWriter, out: Path,
            quiet: bool) -> dict[str, Any]:
     pending: list = []
-    progress = None if quiet or not sys.stderr.isatty() else Progress()
+    progress = None if quiet or not sys.stderr.isatty() else Progress(steps=sim.steps)
     interval = sim.config.output.checkpoint_every_s
     last_write = time.perf_counter()
     with _catch_signals() as caught:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -380,6 +380,7 @@ class Simulation:
             "mass_final": mass,
             "mass_relative_drift": abs(mass - self.mass_initial) / self.mass_initial,
             "mass_in_air": self.mass_in_air_mm2,
+            "mass_moved": float(self._st[5][S.A_MOVED]),
             "self_crossings": self_crossings(xy, closed=self.closed),
             "rejected_moves": int(cnt[S.C_REJECTED]),
             "fallback_deposits": int(cnt[S.C_FALLBACK]),
@@ -401,7 +402,6 @@ class Result:
     concentration: np.ndarray
     air_fraction: np.ndarray
     air_mask: np.ndarray
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def lambda_mm(self) -> float:
