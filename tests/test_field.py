@@ -207,7 +207,39 @@ def test_direction_bins_are_narrower_than_the_disc():
     offsets, offdist, starts = direction_offsets(20.0, np.radians(45), 64)
     full = len(sorted_offsets(20.0)[1])
     sizes = np.diff(starts)
-    assert np.all(sizes > 0) and np.all(sizes < 0.5 * full)  # a 90 deg sector + margins
+    assert len(starts) == 2 * 64 + 1  # 64 sector lists, then 64 edge lists
+    assert np.all(sizes > 0) and np.all(sizes[:64] < 0.5 * full)  # a 90 deg sector + margins
+    assert np.all(sizes[64:] < sizes[:64])  # the edges of a sector are narrower still
+
+
+@settings(deadline=None, max_examples=300)
+@given(link_problems(), st.floats(-np.pi, np.pi, exclude_max=True),
+       st.floats(-field.MAX_TURN, field.MAX_TURN), st.integers(0, 2**32 - 1))
+def test_turned_search_equals_full_search(problem, angle, turn, seed):
+    """After the normal turns by at most MAX_TURN and more cells get flagged,
+    the edge-list search from the old link finds what a full search finds
+    (or declines, returning -2)."""
+    px, py, _, _, conc, airmask, dg, lmax, cos_half = problem
+    half = np.arccos(cos_half)
+    nbins = 64
+    offsets, offdist, starts = direction_offsets(lmax / dg + 1.0, half, nbins)
+    full_o, full_d = sorted_offsets(lmax / dg + 1.0)
+    flags = flags_of(conc, airmask)
+    onx, ony = np.cos(angle), np.sin(angle)
+    old, _ = find_link(px, py, onx, ony, flags, dg, full_o, full_d, lmax, cos_half)
+    assume(old >= 0)
+    rng = np.random.default_rng(seed)
+    more = flags | (rng.random(flags.shape) < 0.2).astype(np.uint8) * 2  # flags only grow
+    nnx, nny = np.cos(angle + turn), np.sin(angle + turn)
+    nb = (len(starts) - 1) // 2
+    b = nb + min(int((angle + np.pi) / (2 * np.pi) * nb), nb - 1)
+    lo, hi = starts[b], starts[b + 1]
+    got = field.find_link_turned(px, py, onx, ony, nnx, nny, old, more, dg, offsets[lo:hi],
+                                 offdist[lo:hi], lmax, cos_half)
+    want = find_link(px, py, nnx, nny, more, dg, full_o, full_d, lmax, cos_half)
+    if got[0] != -2:
+        event("turned search used")
+        assert got == want
 
 
 def test_direction_offsets_full_circle():
@@ -215,7 +247,7 @@ def test_direction_offsets_full_circle():
     stepper.search_link from the number of bins), it holds every offset."""
     offsets, offdist, starts = direction_offsets(10.0, np.pi, 64)
     full_o, _ = sorted_offsets(10.0)
-    nbins = len(starts) - 1
+    nbins = (len(starts) - 1) // 2  # sector lists, then edge lists
     for angle in np.linspace(-np.pi, np.pi, 97):
         b = int((angle + np.pi) / (2 * np.pi) * nbins) % nbins
         assert starts[b + 1] - starts[b] == len(full_o), f"angle {angle}"

@@ -68,36 +68,47 @@ def sorted_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
     return offsets.astype(np.int64), d[keep][order].astype(np.float64)
 
 
-def direction_offsets(radius_cells: float, half_angle: float, nbins: int = 64):
+MAX_TURN = np.pi / 128  # largest turn of a normal for which the edge lists serve, rad
+
+
+def direction_offsets(radius_cells: float, half_angle: float, nbins: int = 128):
     """Link-search stencils, one per direction bin of the node's normal.
 
     Bin b covers normal angles [-pi + 2 pi b / nbins, -pi + 2 pi (b + 1) / nbins).
-    Its list holds, sorted by distance as in :func:`sorted_offsets`, every
-    offset that can lie inside a sector of ``half_angle`` (rad) around such a
-    normal, widened by the largest angle under which the node's offset from
-    its cell centre (at most half a cell diagonal) can be seen. So a search
-    over a bin's list finds exactly what a search over all offsets finds.
+    Its sector list holds, sorted by distance as in :func:`sorted_offsets`,
+    every offset that can lie inside a sector of ``half_angle`` (rad) around
+    such a normal, widened by the largest angle under which the node's offset
+    from its cell centre (at most half a cell diagonal) can be seen. So a
+    search over a bin's list finds exactly what a search over all offsets
+    finds. Its edge list (bin nbins + b) holds every offset that can lie in
+    the sector of a normal turned by at most MAX_TURN from one in bin b but
+    not in the sector of the unturned one: see :func:`find_link_turned`.
 
-    Returns (offsets int64[M, 2], distance float64[M], starts int64[nbins + 1]).
+    Returns (offsets int64[M, 2], distance float64[M], starts int64[2 nbins + 1]):
+    list k is offsets[starts[k]:starts[k + 1]].
     """
     offsets, dist = sorted_offsets(radius_cells)
-    if half_angle >= np.pi:  # the whole disc for every normal: one bin
-        return offsets, dist, np.array([0, len(dist)], np.int64)
+    if half_angle >= np.pi:  # the whole disc for every normal: one bin, no edges
+        return offsets, dist, np.array([0, len(dist), len(dist)], np.int64)
     angle = np.arctan2(offsets[:, 1], offsets[:, 0])
     with np.errstate(divide="ignore"):
         slack = np.where(dist > np.sqrt(0.5), np.arcsin(np.minimum(1.0, np.sqrt(0.5) / dist)),
                          np.pi)
-    width = np.pi / nbins
-    parts_o, parts_d, starts = [], [], [0]
-    for b in range(nbins):
-        centre = -np.pi + (2 * b + 1) * width
-        diff = np.abs((angle - centre + np.pi) % (2 * np.pi) - np.pi)
-        keep = (diff <= half_angle + width + slack + 1e-9) | (dist == 0)
-        parts_o.append(offsets[keep])
-        parts_d.append(dist[keep])
-        starts.append(starts[-1] + int(keep.sum()))
-    return (np.concatenate(parts_o).astype(np.int64), np.concatenate(parts_d),
-            np.asarray(starts, np.int64))
+    width = np.pi / nbins  # half a bin
+    lists = []
+    for edge in (False, True):
+        for b in range(nbins):
+            centre = -np.pi + (2 * b + 1) * width
+            diff = np.abs((angle - centre + np.pi) % (2 * np.pi) - np.pi)
+            if edge:
+                keep = ((diff >= half_angle - width - slack - 1e-9)
+                        & (diff <= half_angle + MAX_TURN + width + slack + 1e-9)) | (dist == 0)
+            else:
+                keep = (diff <= half_angle + width + slack + 1e-9) | (dist == 0)
+            lists.append(np.flatnonzero(keep))
+    starts = np.cumsum([0] + [len(k) for k in lists]).astype(np.int64)
+    index = np.concatenate(lists)
+    return offsets[index].astype(np.int64), dist[index], starts
 
 
 # --------------------------------------------------------------------------
@@ -372,6 +383,53 @@ def find_link(px, py, nrx, nry, flags, dg, offsets, offdist, lmax, cos_half):
             best = d
             best_cell = flat
             limit = min(lmax, best)
+    return best_cell, best
+
+
+@njit(cache=True)
+def find_link_turned(px, py, onx, ony, nnx, nny, old_cell, flags, dg, offsets, offdist, lmax,
+                     cos_half):
+    """The link after the node's normal turned from (onx, ony) to (nnx, nny).
+
+    ``old_cell`` is the link a search with the old normal found; flags have
+    only been set since. Every nearer cell in the old sector was flagged then
+    and still is, so only cells of the new sector outside the old one can be
+    nearer: ``offsets`` must be the edge list (see :func:`direction_offsets`)
+    of the old normal's bin. Returns (flat index, distance mm), or (-2, 0.0)
+    if the old link is flagged now or outside the new sector (then search
+    from scratch).
+    """
+    ny, nx = flags.shape
+    flat_flags = flags.ravel()
+    if old_cell < 0 or flat_flags[old_cell]:
+        return -2, 0.0
+    vx = (old_cell % nx + 0.5) * dg - px
+    vy = (old_cell // nx + 0.5) * dg - py
+    best = np.sqrt(vx * vx + vy * vy)
+    if vx * nnx + vy * nny < best * cos_half:
+        return -2, 0.0
+    best_cell = old_cell
+    ci = int(np.floor(px / dg))
+    cj = int(np.floor(py / dg))
+    slack = np.hypot(px - (ci + 0.5) * dg, py - (cj + 0.5) * dg)
+    for k in range(offsets.shape[0]):
+        if offdist[k] * dg - slack - 1e-12 * dg > best:
+            break
+        i = ci + offsets[k, 0]
+        j = cj + offsets[k, 1]
+        if i < 0 or j < 0 or i >= nx or j >= ny:
+            continue
+        flat = j * nx + i
+        if flat_flags[flat]:
+            continue
+        vx = (i + 0.5) * dg - px
+        vy = (j + 0.5) * dg - py
+        d = np.sqrt(vx * vx + vy * vy)
+        if d > lmax or vx * nnx + vy * nny < d * cos_half:
+            continue
+        if d < best or (d == best and flat < best_cell):
+            best = d
+            best_cell = flat
     return best_cell, best
 
 

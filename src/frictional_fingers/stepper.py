@@ -46,7 +46,8 @@ from .chain import (
     heap_remove,
     heap_set,
 )
-from .field import AIR, add_beads, find_any_cell, find_link, rasterize_loop, rasterize_triangle
+from .field import (AIR, MAX_TURN, add_beads, find_any_cell, find_link, find_link_turned,
+                    rasterize_loop, rasterize_triangle)
 from .laws import threshold
 from .rng import uniform
 from .spline import curvature_with, evaluate, solve_second_derivatives
@@ -97,6 +98,7 @@ def scratch() -> tuple[np.ndarray, np.ndarray]:
     return np.zeros((N_WS, WS_WIDTH)), np.zeros((N_WI, WS_WIDTH), np.int64)
 
 
+COS_MAX_TURN = float(np.cos(MAX_TURN))
 BOUNDARY = 2  # fixed nodes on each side of the moving segment used by the target spline
 SAMPLES = 16  # arc-length samples per target-spline interval
 
@@ -251,13 +253,19 @@ def stagnate(st, node):
 
 
 @njit(cache=True, inline="always")
+def _bin(nx, ny, offstart):
+    """Direction bin of a normal (see field.direction_offsets)."""
+    nbins = (offstart.shape[0] - 1) // 2
+    return int((np.arctan2(ny, nx) + np.pi) / (2 * np.pi) * nbins) % nbins
+
+
+@njit(cache=True, inline="always")
 def search_link(st, node):
     """Find the node's link from scratch; stagnate it if there is none."""
     nf, ni, flags, offsets, offdist, prm, offstart = (st[0], st[1], st[8], st[9], st[10], st[11],
                                                       st[14])
     nx, ny = nf[node, NX], nf[node, NY]
-    nbins = offstart.shape[0] - 1
-    b = int((np.arctan2(ny, nx) + np.pi) / (2 * np.pi) * nbins) % nbins
+    b = _bin(nx, ny, offstart)
     lo, hi = offstart[b], offstart[b + 1]
     cell, dist = find_link(nf[node, X], nf[node, Y], nx, ny, flags, prm[P_GRID], offsets[lo:hi],
                            offdist[lo:hi], prm[P_LMAX], prm[P_COS_HALF])
@@ -289,12 +297,37 @@ def evaluate_node(st, node, geometry):
     if ni[node, STATE] != MOBILE:
         return
     if geometry:
+        onx, ony = nf[node, NX], nf[node, NY]
         update_geometry(st, node)
+        if _turned_link(st, node, onx, ony):
+            heap_set(heap, nf, ni, cnt, C_HEAP, node, node_key(st, node))
+            return
     elif link_is_current(st, node):  # same geometry: a link still free is still nearest
         heap_set(heap, nf, ni, cnt, C_HEAP, node, node_key(st, node))
         return
     if search_link(st, node):
         heap_set(heap, nf, ni, cnt, C_HEAP, node, node_key(st, node))
+
+
+@njit(cache=True)
+def _turned_link(st, node, onx, ony):
+    """Update the link of a node whose normal turned a little from (onx, ony)
+    by scanning only the edge of its sector; False if a full search is needed."""
+    nf, ni, flags, offsets, offdist, prm, offstart = (st[0], st[1], st[8], st[9], st[10], st[11],
+                                                      st[14])
+    nnx, nny = nf[node, NX], nf[node, NY]
+    if ni[node, LINK] < 0 or onx * nnx + ony * nny < COS_MAX_TURN:
+        return False
+    b = (offstart.shape[0] - 1) // 2 + _bin(onx, ony, offstart)
+    lo, hi = offstart[b], offstart[b + 1]
+    cell, dist = find_link_turned(nf[node, X], nf[node, Y], onx, ony, nnx, nny, ni[node, LINK],
+                                  flags, prm[P_GRID], offsets[lo:hi], offdist[lo:hi],
+                                  prm[P_LMAX], prm[P_COS_HALF])
+    if cell < 0:
+        return False
+    ni[node, LINK] = cell
+    nf[node, DIST] = dist
+    return True
 
 
 @njit(cache=True, inline="always")
