@@ -46,8 +46,16 @@ from .chain import (
     heap_remove,
     heap_set,
 )
-from .field import (AIR, MAX_TURN, add_beads, find_any_cell, find_link, find_link_turned,
-                    rasterize_loop, rasterize_triangle)
+from .field import (
+    AIR,
+    MAX_TURN,
+    add_beads,
+    find_any_cell,
+    find_link,
+    find_link_turned,
+    rasterize_loop,
+    rasterize_triangle,
+)
 from .laws import threshold
 from .rng import uniform
 from .spline import curvature_with, evaluate, solve_second_derivatives
