@@ -1,4 +1,5 @@
-# Two commands for a fresh machine with Python 3.11+ and make:
+# Two commands for a fresh machine with Python 3.11+ and make (make run overwrites
+# the default run directory each time: use ARGS="--out DIR" to keep one):
 #   make run   - create/update .venv and run the default simulation
 #   make test  - create/update .venv and run the test suite
 PYTHON ?= python3
@@ -17,7 +18,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/fingers run $(ARGS)
+	$(BIN)/fingers run --force $(ARGS)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
