@@ -101,7 +101,7 @@ try:
     run_to_directory(cfg, Path(sys.argv[1]))
 except Interrupted as stop:
     print("interrupted", stop.signum)
-    sys.exit(130)
+    sys.exit(128 + stop.signum)
 """
 
 
@@ -141,6 +141,19 @@ def test_sigint_leaves_resumable_file_equal_to_uninterrupted(tmp_path):
     assert len(a.snapshot_info) == len(b.snapshot_info)
     for key in a.series:
         assert np.array_equal(a.series[key], b.series[key], equal_nan=True), key
+
+
+def test_sigterm_checkpoints_and_resumes(tmp_path, capsys):
+    from frictional_fingers.cli import main
+
+    out = tmp_path / "r"
+    proc = _start(out)
+    proc.send_signal(signal.SIGTERM)
+    stdout, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and "interrupted 15" in stdout
+    assert not open_run(out).finished
+    main(["resume", str(out), "-q"])
+    assert open_run(out).finished
 
 
 def test_sigkill_loses_only_work_since_checkpoint(tmp_path):
