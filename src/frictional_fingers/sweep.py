@@ -25,8 +25,8 @@ import numpy as np
 from .config import Config
 
 RESULTS = "results.csv"
-COLUMNS = ("run", "status", "error", "phi", "seed", "seed_index", "width_mm", "height_mm",
-           "steps", "nodes", "stagnant_nodes", "air_area_mm2", "perimeter_mm", "lambda_mm",
+COLUMNS = ("run", "status", "error", "phi", "seed", "seed_index", "geometry", "width_mm",
+           "height_mm", "steps", "nodes", "stagnant_nodes", "air_area_mm2", "perimeter_mm", "lambda_mm",
            "lambda_theory_mm", "time_s", "mass_initial", "mass_final", "mass_relative_drift",
            "mass_in_air", "self_crossings", "wall_s", "steps_per_s", "stop_reason", "version",
            "overrides")
@@ -77,7 +77,8 @@ def run_point(config_toml: str, directory: str, seed_index: int, overrides: str)
 
     config = Config.from_toml(config_toml)
     row: dict[str, Any] = {"run": config.run_name, "phi": config.phi, "seed": config.seed,
-                           "seed_index": seed_index, "width_mm": config.domain.width_mm,
+                           "seed_index": seed_index, "geometry": config.domain.geometry,
+                           "width_mm": config.domain.width_mm,
                            "height_mm": config.domain.height_mm, "overrides": overrides}
     out = Path(directory)
     try:
