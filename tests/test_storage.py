@@ -36,7 +36,7 @@ def test_layout(finished):
         assert Config.from_toml(f.attrs["config"]) == small()
         versions = json.loads(f.attrs["versions"])
         assert {"numpy", "numba", "h5py", "frictional_fingers"} <= versions.keys()
-        assert set(f["series"]) == set(SERIES)
+        assert set(f["series"]) == set(SERIES) | {"time_s", "lambda_mm", "mobile_nodes"}
         snaps = sorted(f["snapshots"])
         assert snaps[0] == "000000"
         g = f["snapshots"][snaps[-1]]
@@ -57,6 +57,9 @@ def test_reopen_series_and_snapshots(finished):
     assert len(s["step"]) == summary["steps"] // 10 + 1 + (summary["steps"] % 10 != 0)
     np.testing.assert_allclose(s["air_area_mm2"][-1], summary["air_area_mm2"], rtol=1e-9)
     np.testing.assert_allclose(s["lambda_mm"][-1], summary["lambda_mm"], rtol=1e-9)
+    np.testing.assert_allclose(s["time_s"][-1], summary["time_s"], rtol=1e-9)
+    assert np.array_equal(s["mobile_nodes"], s["nodes"] - s["stagnant_nodes"])
+    assert s["mobile_nodes"][-1] == summary["nodes"] - summary["stagnant_nodes"]
     assert np.all(np.isfinite(s["p_min_mm"][1:]))
     # snapshots every 20 mm^2 of air, first at the start, last at the end
     areas = [info["air_area_mm2"] for info in run.snapshot_info]

@@ -6,7 +6,9 @@ Layout of ``DIR/run.h5`` (format version 1)::
                           versions (JSON: python, numpy, scipy, numba, h5py),
                           config (TOML), seed, summary (JSON, once finished)
     /series/<column>      1-D, one row per recorded step: step, air_area_mm2,
-                          perimeter_mm, p_min_mm, nodes, stagnant_nodes
+                          perimeter_mm, p_min_mm, nodes, stagnant_nodes, and derived
+                          from them time_s (h (A_air - A_0) / q), lambda_mm
+                          (A_air / C) and mobile_nodes
     /reference_concentration  (ny, nx) float64: the bead field at the start
     /snapshots/<k>        k = 000000, 000001, ...; attrs step, air_area_mm2, time_s
         chain_xy          (N, 2) float64, mm, chain order (air on the left)
@@ -44,6 +46,7 @@ from .config import Config, ConfigError
 FORMAT = "frictional-fingers run"
 FORMAT_VERSION = 1
 RUN_FILE = "run.h5"
+DERIVED = ("time_s", "lambda_mm", "mobile_nodes")  # series columns computed from the others
 
 
 class RunFileError(Exception):
@@ -151,7 +154,7 @@ class RunWriter:
             f.attrs["config"] = config.to_toml()
             f.attrs["seed"] = config.seed
             g = f.create_group("series")
-            for name in stepper.SERIES:
+            for name in stepper.SERIES + DERIVED:
                 g.create_dataset(name, shape=(0,), maxshape=(None,), dtype="f8",
                                  chunks=(4096,))
             f.create_group("snapshots")
@@ -176,9 +179,11 @@ class RunWriter:
         series = sim.series_array()
         g = f["series"]
         done = g[stepper.SERIES[0]].shape[0]
-        for k, name in enumerate(stepper.SERIES):
+        columns = sim.series  # the recorded columns and time_s, lambda_mm
+        columns["mobile_nodes"] = columns["nodes"] - columns["stagnant_nodes"]
+        for name in stepper.SERIES + DERIVED:
             g[name].resize((series.shape[0],))
-            g[name][done:] = series[done:, k]
+            g[name][done:] = columns[name][done:]
         snaps = f["snapshots"]
         for snap in snapshots:
             s = snaps.create_group(f"{len(snaps):06d}")
@@ -317,7 +322,7 @@ def open_run(path: str | os.PathLike) -> RunData:
             if int(attrs.get("format_version", -1)) > FORMAT_VERSION:
                 raise RunFileError(f"{path}: format version {attrs['format_version']} is newer "
                                    f"than this package reads ({FORMAT_VERSION})")
-            data = {name: f["series"][name][()] for name in stepper.SERIES}
+            data = {name: f["series"][name][()] for name in stepper.SERIES + DERIVED}
             info = [dict(g.attrs) for _, g in sorted(f["snapshots"].items())]
     except RunFileError:
         raise
@@ -327,9 +332,4 @@ def open_run(path: str | os.PathLike) -> RunData:
         config = Config.from_toml(attrs["config"])
     except ConfigError as err:
         raise RunFileError(f"{path}: stored config is invalid: {err}") from None
-    flow = config.flow
-    a0 = data["air_area_mm2"][0] if len(data["air_area_mm2"]) else 0.0
-    data["time_s"] = flow.gap_mm * (data["air_area_mm2"] - a0) / flow.flux_mm3_per_s
-    with np.errstate(divide="ignore", invalid="ignore"):
-        data["lambda_mm"] = data["air_area_mm2"] / data["perimeter_mm"]
     return RunData(path, config, attrs, data, info)
