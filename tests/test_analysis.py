@@ -6,7 +6,6 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from frictional_fingers.analysis import (
-    characteristic_length,
     polygon_area,
     polygon_perimeter,
     self_crossings,
@@ -29,9 +28,6 @@ def test_regular_polygon(n, r):
     assert polygon_perimeter(xy) == pytest.approx(perim, rel=1e-12)
     assert polygon_area(xy[::-1]) == pytest.approx(-area, rel=1e-12)  # clockwise
     assert polygon_perimeter(xy[::-1]) == pytest.approx(perim, rel=1e-12)
-    lam = characteristic_length(xy)
-    assert lam == pytest.approx(area / perim, rel=1e-12)
-    assert characteristic_length(xy[::-1]) == pytest.approx(lam, rel=1e-12)
 
 
 def test_rectangle():
@@ -40,14 +36,6 @@ def test_rectangle():
     assert polygon_area(xy[::-1]) == -15.0
     assert polygon_perimeter(xy) == 16.0
     assert polygon_perimeter(xy, closed=False) == 11.0
-    assert characteristic_length(xy) == 15.0 / 16.0
-
-
-def test_characteristic_length_of_circle():
-    # Lambda = pi R^2 / (2 pi R) = R / 2; the inscribed 2000-gon differs by
-    # O((pi / n)^2) ~ 2.5e-6 relative
-    for r in (1.0, 5.5):
-        assert characteristic_length(regular(2000, r)) == pytest.approx(r / 2, rel=1e-5)
 
 
 def test_self_crossings_simple_shapes():

@@ -427,5 +427,18 @@ def test_summary_consistent_with_simulation():
     s = sim.summary()
     assert s["steps"] == 300 and s["stop_reason"] == "max_steps"
     assert s["nodes"] == sim.n_nodes and s["stagnant_nodes"] == sim.n_stagnant
+    # the stagnation counter agrees with the nodes' states
+    assert sim.n_stagnant == int(np.count_nonzero(sim.node_state == STAGNANT))
     assert s["time_s"] == pytest.approx(sim.time_s)
     assert s["name"] == "radial-phi0.3-seed0"
+
+
+def test_lambda_of_the_initial_disc():
+    """Before any step, Lambda = A / C of the initial disc: R / 2 times the
+    inscribed polygon's factor cos(pi / n) (its area over perimeter ratio)."""
+    sim = Simulation(Config.build(**{"domain.width_mm": 30, "domain.height_mm": 30,
+                                     "domain.initial_radius_mm": 3.0}))
+    n = sim.n_nodes
+    want = 1.5 * np.cos(np.pi / n)
+    assert sim.summary()["lambda_mm"] == pytest.approx(want, rel=1e-12)
+    assert sim.lambda_mm == pytest.approx(want, rel=1e-12)

@@ -18,11 +18,6 @@ def polygon_perimeter(xy: np.ndarray, closed: bool = True) -> float:
     return float(np.hypot(d[:, 0], d[:, 1]).sum())
 
 
-def characteristic_length(xy: np.ndarray) -> float:
-    """Lambda = A_air / C (mm) of a closed chain (paper Sec. V)."""
-    return abs(polygon_area(xy)) / polygon_perimeter(xy)
-
-
 @njit(cache=True)
 def _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
     d1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)

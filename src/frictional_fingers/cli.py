@@ -26,6 +26,11 @@ def _with_preset(preset: str | None, options: dict[str, Any]) -> dict[str, Any]:
     return {**PRESETS.get(preset or "", {}), **given}
 
 
+# for the duration estimate of a sweep: one core runs the default case at about
+# 44,000 steps/s (benchmarks/run_benchmarks.py); 30,000 leaves room for output
+ESTIMATE_STEPS_PER_S = 30_000.0
+
+
 class UserError(Exception):
     """A problem with the user's input: printed on one line, exit code 2."""
 
@@ -220,7 +225,7 @@ def _do_sweep(grid, seeds, seed, options, config_file, workers, scheduler, out, 
         raise UserError(f"--workers {workers}: must be >= 1")
     base = build_config(config_file, options, ())
     points = sw.expand(base, grid, seeds, seed)
-    est = sum(sw.estimate_steps(p.config) for p in points) / 20000.0
+    est = sum(sw.estimate_steps(p.config) for p in points) / ESTIMATE_STEPS_PER_S
     n_workers = workers or (None if scheduler else os.cpu_count())
     if not quiet:
         where = scheduler or f"{n_workers} local workers"

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import __version__, chain, stepper, theory
 from .analysis import polygon_area, polygon_perimeter, self_crossings
-from .chain import KEY, MOBILE, NEXT, PREV, STAGNANT, STATE, X, Y
+from .chain import KEY, MOBILE, NEXT, PREV, STATE, X, Y
 from .config import Config
 from .field import (
     AIR,
@@ -259,9 +259,7 @@ class Simulation:
         time_s and lambda_mm."""
         data = self.series_array()
         out = {name: data[:, k].copy() for k, name in enumerate(stepper.SERIES)}
-        flow = self.config.flow
-        out["time_s"] = flow.gap_mm * (out["air_area_mm2"] - self.air_initial_mm2) / (
-            flow.flux_mm3_per_s)
+        out["time_s"] = self._time_at(out["air_area_mm2"])
         out["lambda_mm"] = out["air_area_mm2"] / out["perimeter_mm"]
         return out
 
@@ -315,7 +313,8 @@ class Simulation:
 
     @property
     def n_stagnant(self) -> int:
-        return int(np.count_nonzero(self.node_state == STAGNANT))
+        """Stagnant nodes (they never move again, so they are never freed)."""
+        return int(self._st[4][S.C_STAGNANT])
 
     @property
     def air_area_mm2(self) -> float:
@@ -338,8 +337,12 @@ class Simulation:
     @property
     def time_s(self) -> float:
         """Physical time h (A_air - A_0) / q, s."""
+        return float(self._time_at(self.air_area_mm2))
+
+    def _time_at(self, air_area_mm2):
+        """Physical time (s) at which the air area is ``air_area_mm2``."""
         flow = self.config.flow
-        return flow.gap_mm * (self.air_area_mm2 - self.air_initial_mm2) / flow.flux_mm3_per_s
+        return flow.gap_mm * (air_area_mm2 - self.air_initial_mm2) / flow.flux_mm3_per_s
 
     @property
     def mass_mm2(self) -> float:

@@ -210,16 +210,10 @@ def walk(nf, ni, cnt, prm, node, k, ids, xs, ys):
         ids[k + r] = q
         xs[k + r] = nf[q, X]
         ys[k + r] = nf[q, Y]
-    for r in range(back + 1, k + 1):  # offset -r mirrors offset r - 2 back
-        src = k - 2 * back + r
-        ids[k - r] = -1
-        xs[k - r], ys[k - r] = _mirror(xs[src], ys[src], cnt[C_WALL_HEAD], prm[P_WIDTH],
-                                       prm[P_HEIGHT])
-    for r in range(ahead + 1, k + 1):
-        src = k + 2 * ahead - r
-        ids[k + r] = -1
-        xs[k + r], ys[k + r] = _mirror(xs[src], ys[src], cnt[C_WALL_TAIL], prm[P_WIDTH],
-                                       prm[P_HEIGHT])
+    if back < k or ahead < k:
+        ids[:k - back] = -1
+        ids[k + ahead + 1:2 * k + 1] = -1
+        _fill_mirrors(cnt, prm, k, back, ahead, xs, ys)
 
 
 @njit(cache=True, inline="always")
@@ -933,20 +927,6 @@ def _reached_edge(st, ids, n):
 
 
 @njit(cache=True)
-def run_steps(st, max_steps, max_area):
-    """Step until a stop condition, ``max_steps`` total steps or ``max_area``
-    mm^2 of air (<= 0: no limit); returns the result code."""
-    cnt, acc = st[4], st[5]
-    while cnt[C_STEP] < max_steps:
-        if max_area > 0.0 and acc[A_AREA] >= max_area:
-            return STOP_MAX_AREA
-        code = step(st)
-        if code != RUNNING:
-            return code
-    return STOP_MAX_STEPS
-
-
-@njit(cache=True)
 def initialize(st, ids, masses):
     """Geometry, initial front (beads of the initial air deposited) and queue."""
     n = ids.shape[0]
@@ -976,8 +956,9 @@ def record_row(st, record, row):
 
 @njit(cache=True)
 def run_recorded(st, max_steps, max_area, record, every):
-    """:func:`run_steps` that writes a row of ``record`` (columns SERIES) after
-    every ``every``-th step and after the last one.
+    """Step until a stop condition, ``max_steps`` total steps or ``max_area``
+    mm^2 of air (<= 0: no limit), writing a row of ``record`` (columns SERIES)
+    after every ``every``-th step and after the last one.
 
     Returns (result code, rows written); RECORD_FULL when ``record`` filled up.
     """
