@@ -120,10 +120,12 @@ def test_too_small_domains_are_refused():
         Config.build(**{"domain.geometry": "nozzle", "domain.initial_radius_mm": 0.5})
 
 
-@pytest.mark.xfail(strict=True, reason="the physics of issue 6: with the paper's readings one "
-                   "broad finger grows; Lambda is 1.4-1.7x theory at phi = 0.3")
-def test_line_lambda_within_25_percent_of_theory():
-    sim = make("line", 0.3, width=60, height=90)
+@pytest.mark.parametrize("seed", [0, 1])
+def test_line_lambda_within_25_percent_of_theory(seed):
+    # issue 5's band; with beads deposited to each node's link instead of
+    # its wedge, Lambda was 1.4-1.7x theory here
+    sim = make("line", 0.3, width=60, height=90, seed=seed)
     sim.run()
     s = sim.summary()
+    assert s["stop_reason"] == "edge"
     assert abs(s["lambda_mm"] / s["lambda_theory_mm"] - 1) < 0.25

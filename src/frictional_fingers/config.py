@@ -73,8 +73,12 @@ class Numerics(_Section):
     thickness_noise: float = Field(
         1.0, ge=0, description="amplitude of the L noise, in grid spacings"
     )
-    thickness_noise_mode: Literal["per_node", "per_move", "per_evaluation"] = Field(
-        "per_move", description="when the L noise is drawn"
+    thickness_noise_mode: Literal["per_node", "per_move", "per_evaluation", "per_update"] = Field(
+        "per_node", description="when the L noise is drawn"
+    )
+
+    deposit: Literal["link", "wedge"] = Field(
+        "wedge", description="swept beads go to the node's link, or ahead of it (its wedge)"
     )
 
     @model_validator(mode="after")

@@ -168,6 +168,7 @@ class Simulation:
         p[S.I_LAW] = LAWS[self.config.model.yield_law]
         p[S.I_NOISE_MODE] = stepper.NOISE_MODES[num.thickness_noise_mode]
         p[S.I_MAX_NEW] = 4 * num.segment_nodes
+        p[S.I_DEPOSIT] = stepper.DEPOSITS[num.deposit]
         return p
 
     # -- stepping ----------------------------------------------------------

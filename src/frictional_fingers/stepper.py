@@ -65,11 +65,15 @@ from .spline import curvature_with, evaluate, solve_second_derivatives
  P_HEIGHT, P_MARGIN, P_JANSSEN, P_GRADIENT, P_EX, P_EY) = range(15)
 N_PRM = 15
 # integer parameters
-I_HALF, I_CURVE, I_LAW, I_NOISE_MODE, I_MAX_NEW, I_STOP_WALLS = range(6)
-N_IPRM = 6  # I_STOP_WALLS: bit w set if reaching wall w ends the run
+I_HALF, I_CURVE, I_LAW, I_NOISE_MODE, I_MAX_NEW, I_STOP_WALLS, I_DEPOSIT = range(7)
+N_IPRM = 7  # I_STOP_WALLS: bit w set if reaching wall w ends the run
 # when the thickness noise is drawn
-PER_NODE, PER_MOVE, PER_EVALUATION = 0, 1, 2
-NOISE_MODES = {"per_node": PER_NODE, "per_move": PER_MOVE, "per_evaluation": PER_EVALUATION}
+PER_NODE, PER_MOVE, PER_EVALUATION, PER_UPDATE = 0, 1, 2, 3
+NOISE_MODES = {"per_node": PER_NODE, "per_move": PER_MOVE, "per_evaluation": PER_EVALUATION,
+               "per_update": PER_UPDATE}
+# where a node's swept beads go: its link, or the free cells of its wedge
+TO_LINK, TO_WEDGE = 0, 1
+DEPOSITS = {"link": TO_LINK, "wedge": TO_WEDGE}
 # counters
 (C_STEP, C_HEAD, C_NODES, C_HEAP, C_FREE, C_STOP, C_STAGNANT, C_DEFICIT,
  C_FALLBACK, C_TAIL, C_WALL_HEAD, C_WALL_TAIL, C_REJECTED) = range(13)
@@ -234,11 +238,14 @@ def update_geometry(st, node):
 @njit(cache=True, inline="always")
 def node_key(st, node):
     """The queue key of a node: its threshold, or a lower bound of it when the
-    thickness noise is redrawn at every evaluation."""
+    thickness noise is redrawn at every evaluation. With noise drawn per
+    update, every call draws the node's noise anew and stores it."""
     nf, prm, iprm = st[0], st[11], st[12]
     if iprm[I_NOISE_MODE] == PER_EVALUATION:
         thick = nf[node, DIST] - prm[P_LNOISE]
     else:
+        if iprm[I_NOISE_MODE] == PER_UPDATE:
+            nf[node, NOISE] = prm[P_LNOISE] * (2.0 * uniform(st[13]) - 1.0)
         thick = nf[node, DIST] + nf[node, NOISE]
     return threshold(iprm[I_LAW], prm[P_A], nf[node, KAPPA], thick, nf[node, X], nf[node, Y],
                      prm[P_JANSSEN], prm[P_GRADIENT], prm[P_EX], prm[P_EY])
@@ -452,6 +459,10 @@ def deposit(st, nodes, masses, n):
     resort that keeps mass exact, to the nearest free cell anywhere.
     """
     nf, ni, cnt, conc, air, flags, prm = st[0], st[1], st[4], st[6], st[7], st[8], st[11]
+    if st[12][I_DEPOSIT] == TO_WEDGE:
+        for k in range(n):
+            if ni[nodes[k], STATE] == MOBILE:
+                masses[k] = _deposit_in_wedge(st, nodes[k], masses[k])
     rest = 0.0
     for sweep in range(2):
         for k in range(n):
@@ -476,6 +487,65 @@ def deposit(st, nodes, masses, n):
             if cell < 0:
                 return
             rest = add_beads(conc, air, flags, cell, rest)
+
+
+@njit(cache=True, inline="always")
+def _wedge_edge(st, node, other, twin):
+    """A side of the node's wedge: the line (ax, ay) + t (dx, dy) from half-way
+    to ``other`` along the mean normal of the two, and the side the node is on.
+    ``other`` < 0 (an end of an open chain): the mirror image of ``twin``."""
+    nf = st[0]
+    x, y, ux, uy = nf[node, X], nf[node, Y], nf[node, NX], nf[node, NY]
+    if other >= 0:
+        ox, oy = nf[other, X], nf[other, Y]
+        dx, dy = nf[other, NX] + ux, nf[other, NY] + uy
+    else:
+        ox, oy = 2.0 * x - nf[twin, X], 2.0 * y - nf[twin, Y]
+        dx, dy = ux, uy
+    ax, ay = 0.5 * (x + ox), 0.5 * (y + oy)
+    return ax, ay, dx, dy, dx * (y - ay) - dy * (x - ax)
+
+
+@njit(cache=True)
+def _deposit_in_wedge(st, node, m):
+    """Put ``m`` (cell-area units) of beads into the free cells of the node's
+    wedge, nearest first, within L_max and the link sector; return the rest.
+
+    The wedge is bounded by the lines that leave the points half-way to the
+    two neighbours along their mean normals: the part of the front that the
+    node pushes along its normal (the front element of the paper's Eq. 10).
+    """
+    nf, ni, conc, air, flags, offsets, offdist, prm, offstart = (
+        st[0], st[1], st[6], st[7], st[8], st[9], st[10], st[11], st[14])
+    prev, nxt = ni[node, PREV], ni[node, NEXT]
+    ax, ay, adx, ady, aside = _wedge_edge(st, node, prev, nxt)
+    bx, by, bdx, bdy, bside = _wedge_edge(st, node, nxt, prev)
+    x, y, ux, uy = nf[node, X], nf[node, Y], nf[node, NX], nf[node, NY]
+    dg, lmax, cos_half = prm[P_GRID], prm[P_LMAX], prm[P_COS_HALF]
+    ny, nx = flags.shape
+    ci = int(np.floor(x / dg))
+    cj = int(np.floor(y / dg))
+    slack = np.hypot(x - (ci + 0.5) * dg, y - (cj + 0.5) * dg)
+    b = _bin(ux, uy, offstart)
+    for k in range(offstart[b], offstart[b + 1]):
+        if offdist[k] * dg - slack > lmax:
+            break
+        i = ci + offsets[k, 0]
+        j = cj + offsets[k, 1]
+        if i < 0 or j < 0 or i >= nx or j >= ny or flags[j, i]:
+            continue
+        vx = (i + 0.5) * dg - x
+        vy = (j + 0.5) * dg - y
+        d = np.sqrt(vx * vx + vy * vy)
+        if d > lmax or vx * ux + vy * uy < d * cos_half:
+            continue
+        if ((adx * (vy + y - ay) - ady * (vx + x - ax)) * aside < 0.0
+                or (bdx * (vy + y - by) - bdy * (vx + x - bx)) * bside < 0.0):
+            continue
+        m = add_beads(conc, air, flags, j * nx + i, m)
+        if m <= 0.0:
+            return 0.0
+    return m
 
 
 @njit(cache=True)
