@@ -491,9 +491,10 @@ def deposit(st, nodes, masses, n):
 
 @njit(cache=True, inline="always")
 def _wedge_edge(st, node, other, twin):
-    """A side of the node's wedge: the line (ax, ay) + t (dx, dy) from half-way
-    to ``other`` along the mean normal of the two, and the side the node is on.
-    ``other`` < 0 (an end of an open chain): the mirror image of ``twin``."""
+    """A side of the node's wedge: the line through (ax, ay) half-way to
+    ``other`` along the two nodes' mean normal, as (ax, ay, ex, ey) with
+    (ex, ey) the unit vector across the line towards the node. ``other`` < 0
+    (an end of an open chain): the mirror image of ``twin``."""
     nf = st[0]
     x, y, ux, uy = nf[node, X], nf[node, Y], nf[node, NX], nf[node, NY]
     if other >= 0:
@@ -503,7 +504,11 @@ def _wedge_edge(st, node, other, twin):
         ox, oy = 2.0 * x - nf[twin, X], 2.0 * y - nf[twin, Y]
         dx, dy = ux, uy
     ax, ay = 0.5 * (x + ox), 0.5 * (y + oy)
-    return ax, ay, dx, dy, dx * (y - ay) - dy * (x - ax)
+    norm = np.hypot(dx, dy)
+    ex, ey = -dy / norm, dx / norm
+    if ex * (x - ax) + ey * (y - ay) < 0.0:
+        ex, ey = -ex, -ey
+    return ax, ay, ex, ey
 
 
 @njit(cache=True)
@@ -514,12 +519,16 @@ def _deposit_in_wedge(st, node, m):
     The wedge is bounded by the lines that leave the points half-way to the
     two neighbours along their mean normals: the part of the front that the
     node pushes along its normal (the front element of the paper's Eq. 10).
+    Where the normals converge (a concave front) the wedge closes; its part
+    narrower than half a cell is left out, so the rest goes to the node's
+    link and fills the corner evenly instead of growing a spike of single
+    cells towards the focus.
     """
     nf, ni, conc, air, flags, offsets, offdist, prm, offstart = (
         st[0], st[1], st[6], st[7], st[8], st[9], st[10], st[11], st[14])
     prev, nxt = ni[node, PREV], ni[node, NEXT]
-    ax, ay, adx, ady, aside = _wedge_edge(st, node, prev, nxt)
-    bx, by, bdx, bdy, bside = _wedge_edge(st, node, nxt, prev)
+    ax, ay, aex, aey = _wedge_edge(st, node, prev, nxt)
+    bx, by, bex, bey = _wedge_edge(st, node, nxt, prev)
     x, y, ux, uy = nf[node, X], nf[node, Y], nf[node, NX], nf[node, NY]
     dg, lmax, cos_half = prm[P_GRID], prm[P_LMAX], prm[P_COS_HALF]
     ny, nx = flags.shape
@@ -539,8 +548,9 @@ def _deposit_in_wedge(st, node, m):
         d = np.sqrt(vx * vx + vy * vy)
         if d > lmax or vx * ux + vy * uy < d * cos_half:
             continue
-        if ((adx * (vy + y - ay) - ady * (vx + x - ax)) * aside < 0.0
-                or (bdx * (vy + y - by) - bdy * (vx + x - bx)) * bside < 0.0):
+        da = aex * (vx + x - ax) + aey * (vy + y - ay)
+        db = bex * (vx + x - bx) + bey * (vy + y - by)
+        if da < 0.0 or db < 0.0 or da + db < 0.5 * dg:
             continue
         m = add_beads(conc, air, flags, j * nx + i, m)
         if m <= 0.0:
