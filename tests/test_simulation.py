@@ -342,6 +342,8 @@ def test_max_steps_zero_means_no_limit():
         {"numerics.thickness_noise_mode": "per_node"},
         {"numerics.thickness_noise_mode": "per_move"},
         {"numerics.thickness_noise_mode": "per_evaluation"},
+        {"numerics.thickness_noise_mode": "per_update"},
+        {"numerics.deposit": "link"},
         {"numerics.stretch_length": "spacing"},
         {"numerics.stretch_length": "move"},
         {"model.yield_law": "janssen", "model.janssen_length_mm": 2.0},
@@ -374,14 +376,75 @@ def test_full_circle_sector_runs():
     assert sim.steps == 100 and sim.n_stagnant < sim.n_nodes
 
 
-def test_per_evaluation_noise_is_reproducible():
-    a = make(0.3, seed=9, **{"numerics.thickness_noise_mode": "per_evaluation"})
-    b = make(0.3, seed=9, **{"numerics.thickness_noise_mode": "per_evaluation"})
+@pytest.mark.parametrize("mode", ["per_evaluation", "per_update"])
+def test_redrawn_noise_is_reproducible(mode):
+    a = make(0.3, seed=9, **{"numerics.thickness_noise_mode": mode})
+    b = make(0.3, seed=9, **{"numerics.thickness_noise_mode": mode})
     a.step(300)
     b.step(150)
     b.step(150)
     np.testing.assert_array_equal(a.chain_xy, b.chain_xy)
     np.testing.assert_array_equal(a.rng_state, b.rng_state)
+
+
+def wedge_cells_by_brute_force(st, node):
+    """Free cells of a node's wedge on a straight chain, nearest first: the
+    normals are parallel, so the wedge is the strip between the mid-points
+    to the two neighbours, cut to the link sector and L_max."""
+    nf, ni, flags, prm = st[IX["nf"]], st[IX["ni"]], st[IX["flags"]], st[IX["prm"]]
+    dg = prm[stepper.P_GRID]
+    x, y = nf[node, X], nf[node, Y]
+    lo = 0.5 * (x + nf[ni[node, PREV], X])
+    hi = 0.5 * (x + nf[ni[node, NEXT], X])
+    lo, hi = min(lo, hi), max(lo, hi)
+    jj, ii = np.indices(flags.shape)
+    cx, cy = (ii + 0.5) * dg, (jj + 0.5) * dg
+    d = np.hypot(cx - x, cy - y)
+    ok = ((flags == 0) & (d <= prm[stepper.P_LMAX]) & (cy - y >= d * prm[stepper.P_COS_HALF])
+          & (cx >= lo) & (cx <= hi))
+    cells = np.flatnonzero(ok)
+    return cells[np.argsort(d.ravel()[cells], kind="stable")]
+
+
+def test_wedge_deposit_fills_the_strip_ahead_nearest_first():
+    """A straight front (line geometry, no noise): a node's beads go to the
+    free cells straight ahead of it, between the mid-points to its
+    neighbours, nearest first, exactly as much as it was given."""
+    sim = make(0.3, seed=2, **{"domain.geometry": "line", "noise.amplitude": 0.0,
+                               "numerics.thickness_noise": 0.0})
+    st = sim._st
+    nf, conc, air = st[IX["nf"]], st[IX["conc"]], st[IX["air"]]
+    node = sim.node_ids[len(sim.node_ids) // 2]
+    assert nf[node, stepper.NX] == pytest.approx(0.0, abs=1e-12)  # normal +y
+    expected = wedge_cells_by_brute_force(st, node)
+    room = (1.0 - conc.ravel()[expected]) * (1.0 - air.ravel()[expected])
+    mass = room[:3].sum() + 0.5 * room[3]  # fills three cells and half a fourth
+    before = conc.copy()
+    rest = stepper._deposit_in_wedge(st, node, mass)
+    assert rest == 0.0
+    changed = np.flatnonzero(conc.ravel() != before.ravel())
+    np.testing.assert_array_equal(np.sort(changed), np.sort(expected[:4]))
+    np.testing.assert_array_equal(conc.ravel()[expected[:3]], 1.0)
+    added = ((conc - before) * (1.0 - air)).sum()
+    assert added == pytest.approx(mass, rel=1e-12)
+
+
+def test_wedge_deposit_thins_the_tips():
+    """Beads pushed along the normals leave a finger's tips thinner than its
+    sides (the paper's Eq. 8); given to the nearest free cell within 45
+    degrees (the link) they even the front out. Measured at the end of a run:
+    the mean L of nodes with kappa > 0.15 /mm against those with |kappa| < 0.05 /mm."""
+    ratios = {}
+    for deposit in ("wedge", "link"):
+        sim = Simulation(Config.build(phi=0.3, seed=0, **{"numerics.deposit": deposit}))
+        sim.run()
+        nf = sim._st[IX["nf"]]
+        ids = sim.node_ids[sim.node_state == MOBILE]
+        kappa, thick = nf[ids, stepper.KAPPA], nf[ids, stepper.DIST]
+        ratios[deposit] = thick[kappa > 0.15].mean() / thick[np.abs(kappa) < 0.05].mean()
+    # measured 0.753 (wedge) and 0.794 (link) at seed 0; 0.736, 0.725 and
+    # 0.854, 0.807 at seeds 1 and 2
+    assert ratios["wedge"] < 0.77 < ratios["link"]
 
 
 # --------------------------------------------------------------------------
