@@ -388,9 +388,10 @@ def test_redrawn_noise_is_reproducible(mode):
 
 
 def wedge_cells_by_brute_force(st, node):
-    """Free cells of a node's wedge on a straight chain, nearest first: the
-    normals are parallel, so the wedge is the strip between the mid-points
-    to the two neighbours, cut to the link sector and L_max."""
+    """Free cells of a node's wedge on a straight chain in the order they are
+    filled (distance from the centre of the node's cell, ties by row then
+    column): the normals are parallel, so the wedge is the strip between
+    the mid-points to the two neighbours, cut to the link sector and L_max."""
     nf, ni, flags, prm = st[IX["nf"]], st[IX["ni"]], st[IX["flags"]], st[IX["prm"]]
     dg = prm[stepper.P_GRID]
     x, y = nf[node, X], nf[node, Y]
@@ -403,7 +404,8 @@ def wedge_cells_by_brute_force(st, node):
     ok = ((flags == 0) & (d <= prm[stepper.P_LMAX]) & (cy - y >= d * prm[stepper.P_COS_HALF])
           & (cx >= lo) & (cx <= hi))
     cells = np.flatnonzero(ok)
-    return cells[np.argsort(d.ravel()[cells], kind="stable")]
+    own = np.hypot(cx - (np.floor(x / dg) + 0.5) * dg, cy - (np.floor(y / dg) + 0.5) * dg)
+    return cells[np.argsort(np.round(own.ravel()[cells] / dg, 12), kind="stable")]
 
 
 def test_wedge_deposit_fills_the_strip_ahead_nearest_first():

@@ -76,7 +76,6 @@ class Numerics(_Section):
     thickness_noise_mode: Literal["per_node", "per_move", "per_evaluation", "per_update"] = Field(
         "per_node", description="when the L noise is drawn"
     )
-
     deposit: Literal["link", "wedge"] = Field(
         "wedge", description="swept beads go to the node's link, or ahead of it (its wedge)"
     )

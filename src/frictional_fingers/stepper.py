@@ -452,11 +452,14 @@ def pick(st):
 
 @njit(cache=True)
 def deposit(st, nodes, masses, n):
-    """Put masses[k] (cell-area units) of beads into the links of nodes[k].
+    """Put masses[k] (cell-area units) of beads into the front ahead of nodes[k].
 
-    A full link passes the rest to the node's next link; a node with no link
-    left turns stagnant and its rest goes to the other nodes, then, as a last
-    resort that keeps mass exact, to the nearest free cell anywhere.
+    With the wedge deposit the beads first fill the node's wedge (see
+    :func:`_deposit_in_wedge`); the rest, or all of it with the link deposit,
+    goes to the node's link, a full link passing the rest to the next one. A
+    node with no link left turns stagnant and its rest goes to the other
+    nodes, then, as a last resort that keeps mass exact, to the nearest free
+    cell anywhere.
     """
     nf, ni, cnt, conc, air, flags, prm = st[0], st[1], st[4], st[6], st[7], st[8], st[11]
     if st[12][I_DEPOSIT] == TO_WEDGE:
@@ -514,7 +517,8 @@ def _wedge_edge(st, node, other, twin):
 @njit(cache=True)
 def _deposit_in_wedge(st, node, m):
     """Put ``m`` (cell-area units) of beads into the free cells of the node's
-    wedge, nearest first, within L_max and the link sector; return the rest.
+    wedge within L_max and the link sector, nearest first (by distance from
+    the centre of the node's cell, as the stencil is sorted); return the rest.
 
     The wedge is bounded by the lines that leave the points half-way to the
     two neighbours along their mean normals: the part of the front that the
