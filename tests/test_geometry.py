@@ -129,3 +129,15 @@ def test_line_lambda_within_25_percent_of_theory(seed):
     s = sim.summary()
     assert s["stop_reason"] == "edge"
     assert abs(s["lambda_mm"] / s["lambda_theory_mm"] - 1) < 0.25
+
+
+def test_initial_beads_are_shared_by_length_of_chain():
+    # the end nodes of an open chain carry half a segment, so half a share
+    from frictional_fingers.simulation import _initial_masses
+
+    xy = np.column_stack([np.linspace(0.0, 4.0, 11), np.zeros(11)])
+    m = _initial_masses(2.0, xy, closed=False)
+    assert m.sum() == pytest.approx(2.0, rel=1e-15)
+    np.testing.assert_allclose(m[1:-1], 0.2, rtol=1e-14)
+    np.testing.assert_allclose(m[[0, -1]], 0.1, rtol=1e-14)
+    np.testing.assert_array_equal(_initial_masses(2.0, xy, closed=True), np.full(11, 2.0 / 11))

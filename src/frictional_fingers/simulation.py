@@ -39,6 +39,21 @@ STATE_ARRAYS = ("nf", "ni", "heap", "free", "cnt", "acc", "conc", "air", "flags"
                 "offdist", "prm", "iprm", "rng", "offstart")
 
 
+def _initial_masses(displaced: float, xy: np.ndarray, closed: bool) -> np.ndarray:
+    """The initial air's beads (cell-area units) shared by the nodes in
+    proportion to their part of the chain's length (half of each segment they
+    touch): equal on a closed initial chain (a regular polygon), half a
+    share for the end nodes of an open one."""
+    n = len(xy)
+    if closed:
+        return np.full(n, displaced / n)
+    seg = np.hypot(*np.diff(xy, axis=0).T)
+    share = np.zeros(n)
+    share[:-1] += 0.5 * seg
+    share[1:] += 0.5 * seg
+    return displaced * share / share.sum()
+
+
 class Simulation:
     """State of one run: chain, bead field, queue, random state, counters."""
 
@@ -123,7 +138,7 @@ class Simulation:
             lnoise = num.thickness_noise * dg
             for node in ids:
                 nf[node, chain.NOISE] = lnoise * (2.0 * uniform(rng) - 1.0)
-        stepper.initialize(st, ids, np.full(n, displaced / n))
+        stepper.initialize(st, ids, _initial_masses(displaced, xy, start.closed))
         first = np.empty((1, len(stepper.SERIES)))
         stepper.record_row(st, first, 0)
         state = dict(zip(STATE_ARRAYS, st[: len(STATE_ARRAYS)]))
