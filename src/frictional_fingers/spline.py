@@ -23,52 +23,64 @@ def second_derivatives(t, v, n, m):
 
 
 @njit(cache=True)
-def solve_second_derivatives(t, vx, vy, n, mx, my, work):
+def solve_second_derivatives(t, vx, vy, n, mx, my, work, lo=0, hi=-1):
     """Second derivatives of the not-a-knot splines through (t, vx) and (t, vy).
 
     Both share the matrix, which is factored once. The two not-a-knot
     conditions are eliminated, which leaves a tridiagonal system in
-    m[1..n-2] (Thomas algorithm). ``work``: scratch, shape (5, >= n).
+    m[1..n-2] (Thomas algorithm). ``work``: scratch, shape (5, >= n). Only
+    m[lo..hi] (hi < 0: up to n - 1) are needed: the back substitution stops
+    there (every value it gives is the same as in the full solve).
     """
+    if hi < 0:
+        hi = n - 1
     h0 = t[1] - t[0]
     h1 = t[2] - t[1]
     hn2 = t[n - 1] - t[n - 2]  # last interval
     hn3 = t[n - 2] - t[n - 3]  # second-last interval
     k = n - 2  # unknowns m[1..n-2]
-    lo = work[0]
+    lower = work[0]
     di = work[1]
     up = work[2]
     rx = work[3]
     ry = work[4]
+    # the slope of an interval serves the rows on both of its sides
+    ha = h0
+    sxa = (vx[1] - vx[0]) / ha
+    sya = (vy[1] - vy[0]) / ha
     for r in range(k):
         i = r + 1
-        ha = t[i] - t[i - 1]
         hb = t[i + 1] - t[i]
-        lo[r] = ha
+        sxb = (vx[i + 1] - vx[i]) / hb
+        syb = (vy[i + 1] - vy[i]) / hb
+        lower[r] = ha
         di[r] = 2.0 * (ha + hb)
         up[r] = hb
-        rx[r] = 6.0 * ((vx[i + 1] - vx[i]) / hb - (vx[i] - vx[i - 1]) / ha)
-        ry[r] = 6.0 * ((vy[i + 1] - vy[i]) / hb - (vy[i] - vy[i - 1]) / ha)
+        rx[r] = 6.0 * (sxb - sxa)
+        ry[r] = 6.0 * (syb - sya)
+        ha, sxa, sya = hb, sxb, syb
     # m0 = ((h0 + h1) m1 - h0 m2) / h1 folded into the first row
     di[0] += h0 * (h0 + h1) / h1
     up[0] -= h0 * h0 / h1
     # m[n-1] = ((hn3 + hn2) m[n-2] - hn2 m[n-3]) / hn3 folded into the last row
     di[k - 1] += hn2 * (hn3 + hn2) / hn3
-    lo[k - 1] -= hn2 * hn2 / hn3
+    lower[k - 1] -= hn2 * hn2 / hn3
     for r in range(1, k):
-        w = lo[r] / di[r - 1]
+        w = lower[r] / di[r - 1]
         di[r] -= w * up[r - 1]
         rx[r] -= w * rx[r - 1]
         ry[r] -= w * ry[r - 1]
     mx[k] = rx[k - 1] / di[k - 1]
     my[k] = ry[k - 1] / di[k - 1]
-    for r in range(k - 2, -1, -1):
+    for r in range(k - 2, max(lo, 1) - 2, -1):
         mx[r + 1] = (rx[r] - up[r] * mx[r + 2]) / di[r]
         my[r + 1] = (ry[r] - up[r] * my[r + 2]) / di[r]
-    mx[0] = ((h0 + h1) * mx[1] - h0 * mx[2]) / h1
-    my[0] = ((h0 + h1) * my[1] - h0 * my[2]) / h1
-    mx[n - 1] = ((hn3 + hn2) * mx[n - 2] - hn2 * mx[n - 3]) / hn3
-    my[n - 1] = ((hn3 + hn2) * my[n - 2] - hn2 * my[n - 3]) / hn3
+    if lo == 0:
+        mx[0] = ((h0 + h1) * mx[1] - h0 * mx[2]) / h1
+        my[0] = ((h0 + h1) * my[1] - h0 * my[2]) / h1
+    if hi == n - 1:
+        mx[n - 1] = ((hn3 + hn2) * mx[n - 2] - hn2 * mx[n - 3]) / hn3
+        my[n - 1] = ((hn3 + hn2) * my[n - 2] - hn2 * my[n - 3]) / hn3
 
 
 @njit(cache=True)
@@ -113,8 +125,8 @@ def curvature_with(x, y, n, c, work):
     mx = work[1]
     my = work[2]
     chord_parameters(x, y, n, t)
-    solve_second_derivatives(t, x, y, n, mx, my, work[3:])
     j = c if c < n - 1 else n - 2
+    solve_second_derivatives(t, x, y, n, mx, my, work[3:], j, j + 1)
     _, dx, ddx = evaluate(t, x, mx, j, t[c])
     _, dy, ddy = evaluate(t, y, my, j, t[c])
     speed = np.sqrt(dx * dx + dy * dy)
