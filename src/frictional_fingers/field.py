@@ -175,9 +175,12 @@ def clipped_area(x0, y0, x1, y1, x2, y2, bx0, by0, bx1, by1, wx, wy, vx, vy):
 
 
 @njit(cache=True)
-def _accumulate(cells, dareas, count, flat, value):
-    """Add ``value`` to cell ``flat`` of the sparse accumulator; returns the count."""
-    k = count - 1
+def _accumulate(cells, dareas, count, flat, value, known=-1):
+    """Add ``value`` to cell ``flat`` of the sparse accumulator; returns the count.
+
+    Only cells[:known] (known < 0: all ``count``) may already hold ``flat``.
+    """
+    k = (count if known < 0 else known) - 1
     while k >= 0 and cells[k] != flat:  # recent cells first: the strip is local
         k -= 1
     if k < 0:
@@ -281,20 +284,30 @@ def rasterize_loop(xs, ys, n, dg, nx, ny, cells, dareas, count, buf):
     at least (rows + 1) * (cols + 3) entries. Returns the new count, or -1 if
     ``buf`` is too small. Cells outside the grid are ignored.
     """
-    i0 = int(np.floor(xs[:n].min() / dg))
-    j0 = int(np.floor(ys[:n].min() / dg))
-    cols = int(np.floor(xs[:n].max() / dg)) - i0 + 3
-    rows = int(np.floor(ys[:n].max() / dg)) - j0 + 1
+    xmin = xmax = xs[0]
+    ymin = ymax = ys[0]
+    for k in range(1, n):
+        xmin = min(xmin, xs[k])
+        xmax = max(xmax, xs[k])
+        ymin = min(ymin, ys[k])
+        ymax = max(ymax, ys[k])
+    i0 = int(np.floor(xmin / dg))
+    j0 = int(np.floor(ymin / dg))
+    cols = int(np.floor(xmax / dg)) - i0 + 3
+    rows = int(np.floor(ymax / dg)) - j0 + 1
     if rows * cols > buf.shape[0]:
         return -1
     acc = buf[: rows * cols].reshape((rows, cols))
     acc[:, :] = 0.0
     ox = i0 * dg
     oy = j0 * dg
-    for k in range(n):
-        kk = k + 1 if k + 1 < n else 0
-        _coverage_line(acc, (xs[k] - ox) / dg, (ys[k] - oy) / dg, (xs[kk] - ox) / dg,
-                       (ys[kk] - oy) / dg)
+    u0 = u = (xs[0] - ox) / dg  # window coordinates (cells) of the edge's start
+    v0 = v = (ys[0] - oy) / dg
+    for k in range(1, n + 1):
+        un, vn = ((xs[k] - ox) / dg, (ys[k] - oy) / dg) if k < n else (u0, v0)
+        _coverage_line(acc, u, v, un, vn)
+        u, v = un, vn
+    known = count  # the window's cells are distinct: only earlier ones can repeat
     for r in range(rows):
         j = j0 + r
         run = 0.0
@@ -304,7 +317,7 @@ def rasterize_loop(xs, ys, n, dg, nx, ny, cells, dareas, count, buf):
             # |run| < 1e-13: rounding residue of the running sum (exactly 0 in
             # exact arithmetic for a cell the loop does not touch)
             if abs(run) > 1e-13 and 0 <= i < nx and 0 <= j < ny:
-                count = _accumulate(cells, dareas, count, j * nx + i, -run)
+                count = _accumulate(cells, dareas, count, j * nx + i, -run, known)
     return count
 
 
