@@ -364,7 +364,6 @@ def find_link(px, py, nrx, nry, flags, dg, offsets, offdist, lmax, cos_half):
     slack = np.hypot(px - (ci + 0.5) * dg, py - (cj + 0.5) * dg)
     reach = int(lmax / dg) + 2
     interior = reach <= ci < nx - reach and reach <= cj < ny - reach
-    flat_flags = flags.ravel()
     centre = cj * nx + ci
     best = np.inf
     best_cell = -1
@@ -385,7 +384,7 @@ def find_link(px, py, nrx, nry, flags, dg, offsets, offdist, lmax, cos_half):
             if i < 0 or j < 0 or i >= nx or j >= ny:
                 continue
             flat = j * nx + i
-        if flat_flags[flat]:
+        if flags.flat[flat]:
             continue
         vx = (ci + di + 0.5) * dg - px
         vy = (cj + dj + 0.5) * dg - py
@@ -413,8 +412,7 @@ def find_link_turned(px, py, onx, ony, nnx, nny, old_cell, flags, dg, offsets, o
     from scratch).
     """
     ny, nx = flags.shape
-    flat_flags = flags.ravel()
-    if old_cell < 0 or flat_flags[old_cell]:
+    if old_cell < 0 or flags.flat[old_cell]:
         return -2, 0.0
     vx = (old_cell % nx + 0.5) * dg - px
     vy = (old_cell // nx + 0.5) * dg - py
@@ -433,7 +431,7 @@ def find_link_turned(px, py, onx, ony, nnx, nny, old_cell, flags, dg, offsets, o
         if i < 0 or j < 0 or i >= nx or j >= ny:
             continue
         flat = j * nx + i
-        if flat_flags[flat]:
+        if flags.flat[flat]:
             continue
         vx = (i + 0.5) * dg - px
         vy = (j + 0.5) * dg - py

@@ -357,7 +357,6 @@ def _still_mobile(st, node):
 def _eligible(st, node):
     """Whole moving segment (node and I_HALF neighbours each side) mobile?"""
     ni, flags, h = st[1], st[8], st[12][I_HALF]
-    flat = flags.ravel()
     p = node
     q = node
     for _ in range(h):
@@ -369,7 +368,7 @@ def _eligible(st, node):
             if ni[r, STATE] != MOBILE:
                 return False
             cell = ni[r, LINK]
-            if (cell < 0 or flat[cell] != 0) and not _still_mobile(st, r):
+            if (cell < 0 or flags.flat[cell] != 0) and not _still_mobile(st, r):
                 return False
     return True
 
