@@ -23,6 +23,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .jit import kernel
+
 # float columns
 X, Y, KAPPA, NX, NY, DIST, NOISE, KEY = range(8)
 N_FLOAT = 8
@@ -79,7 +81,7 @@ def chain_order(ni, head):
 # indexed min-heap on nf[:, KEY]
 
 
-@njit(cache=True)
+@kernel
 def _swap(heap, ni, a, b):
     na = heap[a]
     nb = heap[b]
@@ -89,7 +91,7 @@ def _swap(heap, ni, a, b):
     ni[na, HPOS] = b
 
 
-@njit(cache=True)
+@kernel
 def _sift_up(heap, nf, ni, pos):
     while pos > 0:
         parent = (pos - 1) >> 1
@@ -102,12 +104,12 @@ def _sift_up(heap, nf, ni, pos):
             break
 
 
-@njit(cache=True)
+@kernel
 def _less(nf, a, b):
     return nf[a, KEY] < nf[b, KEY] or (nf[a, KEY] == nf[b, KEY] and a < b)
 
 
-@njit(cache=True)
+@kernel
 def _sift_down(heap, nf, ni, pos, size):
     while True:
         left = 2 * pos + 1
@@ -124,7 +126,7 @@ def _sift_down(heap, nf, ni, pos, size):
             break
 
 
-@njit(cache=True)
+@kernel
 def heap_set(heap, nf, ni, cnt, size_slot, node, key):
     """Queue ``node`` with ``key``, or move it if it is already queued."""
     nf[node, KEY] = key
@@ -140,7 +142,7 @@ def heap_set(heap, nf, ni, cnt, size_slot, node, key):
         _sift_down(heap, nf, ni, ni[node, HPOS], cnt[size_slot])
 
 
-@njit(cache=True)
+@kernel
 def heap_remove(heap, nf, ni, cnt, size_slot, node):
     """Take ``node`` out of the queue (no-op if it is not queued)."""
     pos = ni[node, HPOS]

@@ -25,6 +25,8 @@ import numpy as np
 from numba import njit
 from scipy.interpolate import RectBivariateSpline
 
+from .jit import kernel
+
 FULL = 1.0 - 1e-9  # a cell with conc >= FULL is compact: not a link
 AIR_MASK_FRACTION = 0.5  # a cell becomes "inside the air" at this air fraction
 AIR, COMPACT = 1, 2  # bits of flags
@@ -115,7 +117,7 @@ def direction_offsets(radius_cells: float, half_angle: float, nbins: int = 128):
 # exact area of a triangle inside a cell (Sutherland-Hodgman clipping)
 
 
-@njit(cache=True)
+@kernel
 def _clip(px, py, n, axis, bound, keep_greater, qx, qy):
     """Clip polygon (px, py)[:n] against x or y = bound; result in (qx, qy)."""
     m = 0
@@ -139,7 +141,7 @@ def _clip(px, py, n, axis, bound, keep_greater, qx, qy):
     return m
 
 
-@njit(cache=True)
+@kernel
 def clipped_area(x0, y0, x1, y1, x2, y2, bx0, by0, bx1, by1, wx, wy, vx, vy):
     """Signed area of triangle (x0..y2) inside the box [bx0, bx1] x [by0, by1].
 
@@ -174,7 +176,7 @@ def clipped_area(x0, y0, x1, y1, x2, y2, bx0, by0, bx1, by1, wx, wy, vx, vy):
     return 0.5 * area
 
 
-@njit(cache=True)
+@kernel
 def _accumulate(cells, dareas, count, flat, value, known=-1):
     """Add ``value`` to cell ``flat`` of the sparse accumulator; returns the count.
 
@@ -193,7 +195,7 @@ def _accumulate(cells, dareas, count, flat, value, known=-1):
     return count
 
 
-@njit(cache=True)
+@kernel
 def rasterize_triangle(x0, y0, x1, y1, x2, y2, dg, nx, ny, cells, dareas, count, scratch):
     """Add the signed area fraction of a triangle in every cell it touches.
 
@@ -223,7 +225,7 @@ def rasterize_triangle(x0, y0, x1, y1, x2, y2, dg, nx, ny, cells, dareas, count,
     return count
 
 
-@njit(cache=True)
+@kernel
 def _coverage_line(acc, x0, y0, x1, y1):
     """Accumulate the signed coverage of one edge (cell units) into acc[ny, nx + 2].
 
@@ -272,7 +274,7 @@ def _coverage_line(acc, x0, y0, x1, y1):
         x = xnext
 
 
-@njit(cache=True)
+@kernel
 def rasterize_loop(xs, ys, n, dg, nx, ny, cells, dareas, count, buf):
     """Add the signed area fraction of a closed loop (xs, ys)[:n] (mm) per cell.
 
@@ -444,7 +446,7 @@ def find_link_turned(px, py, onx, ony, nnx, nny, old_cell, flags, dg, offsets, o
     return best_cell, best
 
 
-@njit(cache=True)
+@kernel
 def find_any_cell(px, py, flags, dg):
     """Nearest non-full cell outside the air in any direction and at any range.
 
@@ -473,7 +475,7 @@ def find_any_cell(px, py, flags, dg):
     return best_cell
 
 
-@njit(cache=True)
+@kernel
 def add_beads(conc, air, flags, flat, mass):
     """Put up to ``mass`` (cell-area units) into cell ``flat``; return the rest."""
     free = 1.0 - air.flat[flat]

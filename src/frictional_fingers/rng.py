@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .jit import kernel
+
 _U = np.uint64
 
 
@@ -26,7 +28,7 @@ def _rotl(x, k):
     return (x << _U(k)) | (x >> _U(64 - k))
 
 
-@njit(cache=True)
+@kernel
 def next_u64(s):
     """Advance the state ``s`` (uint64[4]) and return the next 64-bit output."""
     result = _rotl(s[1] * _U(5), 7) * _U(9)
@@ -40,7 +42,7 @@ def next_u64(s):
     return result
 
 
-@njit(cache=True)
+@kernel
 def uniform(s):
     """A double uniform in [0, 1) with 53 random bits."""
     return float(next_u64(s) >> _U(11)) * (1.0 / 9007199254740992.0)

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .jit import kernel
+
 
 @njit(cache=True)
 def second_derivatives(t, v, n, m):
@@ -22,7 +24,7 @@ def second_derivatives(t, v, n, m):
     solve_second_derivatives(t, v, v, n, m, np.empty(n), np.empty((5, n)))
 
 
-@njit(cache=True)
+@kernel
 def solve_second_derivatives(t, vx, vy, n, mx, my, work, lo=0, hi=-1):
     """Second derivatives of the not-a-knot splines through (t, vx) and (t, vy).
 
@@ -83,7 +85,7 @@ def solve_second_derivatives(t, vx, vy, n, mx, my, work, lo=0, hi=-1):
         my[n - 1] = ((hn3 + hn2) * my[n - 2] - hn2 * my[n - 3]) / hn3
 
 
-@njit(cache=True)
+@kernel
 def evaluate(t, v, m, j, s):
     """Value, first and second derivative of the spline at s in interval j."""
     h = t[j + 1] - t[j]
@@ -97,7 +99,7 @@ def evaluate(t, v, m, j, s):
     return val, d1, d2
 
 
-@njit(cache=True)
+@kernel
 def chord_parameters(x, y, n, t):
     """Chord-length parameters t[:n] of the points (x, y), t[0] = 0."""
     t[0] = 0.0
@@ -118,7 +120,7 @@ def curvature_at(x, y, n, c):
     return curvature_with(x, y, n, c, np.empty((8, n)))
 
 
-@njit(cache=True)
+@kernel
 def curvature_with(x, y, n, c, work):
     """:func:`curvature_at` with caller-provided scratch ``work[8, >= n]``."""
     t = work[0]

@@ -56,6 +56,7 @@ from .field import (
     rasterize_loop,
     rasterize_triangle,
 )
+from .jit import kernel
 from .laws import threshold
 from .rng import uniform
 from .spline import curvature_with, evaluate, solve_second_derivatives
@@ -171,7 +172,7 @@ def _gather(nf, ni, cnt, prm, node, k, xs, ys):
         _fill_mirrors(cnt, prm, k, back, ahead, xs, ys)
 
 
-@njit(cache=True)
+@kernel
 def _fill_mirrors(cnt, prm, k, back, ahead, xs, ys):
     for r in range(back + 1, k + 1):  # offset -r mirrors offset r - 2 back
         src = k - 2 * back + r
@@ -183,7 +184,7 @@ def _fill_mirrors(cnt, prm, k, back, ahead, xs, ys):
                                        prm[P_HEIGHT])
 
 
-@njit(cache=True)
+@kernel
 def walk(nf, ni, cnt, prm, node, k, ids, xs, ys):
     """Node ``node`` and k neighbours on each side, ids[:2k+1] and positions.
 
@@ -318,7 +319,7 @@ def evaluate_node(st, node, geometry):
         heap_set(heap, nf, ni, cnt, C_HEAP, node, node_key(st, node))
 
 
-@njit(cache=True)
+@kernel
 def _turned_link(st, node, onx, ony):
     """Update the link of a node whose normal turned a little from (onx, ony)
     by scanning only the edge of its sector; False if a full search is needed."""
@@ -449,7 +450,7 @@ def pick(st):
 # beads
 
 
-@njit(cache=True)
+@kernel
 def deposit(st, nodes, masses, n):
     """Put masses[k] (cell-area units) of beads into the front ahead of nodes[k].
 
@@ -513,7 +514,7 @@ def _wedge_edge(st, node, other, twin):
     return ax, ay, ex, ey
 
 
-@njit(cache=True)
+@kernel
 def _deposit_in_wedge(st, node, m):
     """Put ``m`` (cell-area units) of beads into the free cells of the node's
     wedge within L_max and the link sector, nearest first (by distance from
@@ -561,7 +562,7 @@ def _deposit_in_wedge(st, node, m):
     return m
 
 
-@njit(cache=True)
+@kernel
 def sweep_cells(st, cells, dareas, count, wx, wy, first, n_new, masses):
     """Apply the air-fraction changes of a step and collect the moved beads.
 
@@ -610,7 +611,7 @@ def sweep_cells(st, cells, dareas, count, wx, wy, first, n_new, masses):
     return taken, needed - taken
 
 
-@njit(cache=True)
+@kernel
 def withdraw(st, nodes, n, mass):
     """Take ``mass`` (cell-area units) from the link cells of ``nodes``.
 
@@ -638,9 +639,10 @@ def withdraw(st, nodes, n, mass):
 # the step
 
 
-@njit(cache=True)
+@kernel
 def _target_spline(st, sid, sx, sy):
-    """Knots, values and second derivatives of the five-point target spline.
+    """Knots, values and second derivatives of the five-point target spline,
+    into ws[W_TARGET:W_TARGET + 5] (t, px, py, mx, my).
 
     sid, sx, sy: the segment i-5 .. i+5 (ids, -1 for mirror images, and
     positions). The spline runs through i-5, i-4, the centre moved by P_MOVE
@@ -681,11 +683,10 @@ def _target_spline(st, sid, sx, sy):
     px[3], py[3] = sx[last - 1], sy[last - 1]
     px[4], py[4] = sx[last], sy[last]
     solve_second_derivatives(t, px, py, 5, mx, my, ws[W_TARGET + 5:W_TARGET + 10])
-    return t, px, py, mx, my
 
 
-@njit(cache=True)
-def _place_nodes(st, t, px, py, mx, my, wx, wy):
+@kernel
+def _place_nodes(st, wx, wy):
     """Equidistant nodes along the target spline between its knots 1 and 3.
 
     wx[0], wy[0] and wx[n+1], wy[n+1] are the fixed end nodes; the count n is
@@ -694,6 +695,11 @@ def _place_nodes(st, t, px, py, mx, my, wx, wy):
     prm, iprm = st[11], st[12]
     ns = 2 * SAMPLES
     ws = st[15]
+    t = ws[W_TARGET]
+    px = ws[W_TARGET + 1]
+    py = ws[W_TARGET + 2]
+    mx = ws[W_TARGET + 3]
+    my = ws[W_TARGET + 4]
     ts = ws[W_PLACE]
     cum = ws[W_PLACE + 1]
     xs = ws[W_PLACE + 2]
@@ -723,7 +729,7 @@ def _place_nodes(st, t, px, py, mx, my, wx, wy):
     return n
 
 
-@njit(cache=True)
+@kernel
 def _clip_to_wall(st, wall, wx, wy, nw, at_start):
     """Cut the new path where it crosses an end's wall from its mirror side.
 
@@ -772,7 +778,7 @@ def _clip_to_wall(st, wall, wx, wy, nw, at_start):
     return n
 
 
-@njit(cache=True)
+@kernel
 def _rasterize_sweep(st, ox, oy, no, wx, wy, nw, shared_start, shared_end, cells, dareas):
     """Per-cell change of the air fraction between the old and the new path.
 
@@ -811,12 +817,13 @@ def _rasterize_sweep(st, ox, oy, no, wx, wy, nw, shared_start, shared_end, cells
     return count, 0.5 * area
 
 
-@njit(cache=True)
+@kernel
 def _replace(st, moving, n_moving, wx, wy, first, n, before, after):
     """Replace the moving nodes by the n new ones at (wx, wy)[first:first+n].
 
     ``before``/``after``: the nodes on either side of the moving run (-1 at an
-    end of an open chain). Moving ids are reused in order. Returns the new ids.
+    end of an open chain). Moving ids are reused in order; the new ids go to
+    wi[WI_IDS, :n].
     """
     nf, ni, heap, free, cnt, iprm, rng = st[0], st[1], st[2], st[3], st[4], st[12], st[13]
     ids = st[16][WI_IDS, :n]
@@ -858,10 +865,9 @@ def _replace(st, moving, n_moving, wx, wy, first, n, before, after):
     if after < 0:
         cnt[C_TAIL] = ids[n - 1]
     cnt[C_NODES] += n - n_moving
-    return ids
 
 
-@njit(cache=True)
+@kernel
 def _inside(st, wx, wy, first, last):
     """Are the path points first..last inside the domain (walls included)?"""
     prm = st[11]
@@ -892,10 +898,10 @@ def step(st):
     sx = ws[W_LOOPX]  # free until the sweep is rasterized
     sy = ws[W_LOOPY]
     walk(st[0], ni, cnt, prm, centre, half, sid, sx, sy)
-    t, px, py, mx, my = _target_spline(st, sid, sx, sy)
+    _target_spline(st, sid, sx, sy)
     wx = ws[W_NX]
     wy = ws[W_NY]
-    nw = _place_nodes(st, t, px, py, mx, my, wx, wy) + 2
+    nw = _place_nodes(st, wx, wy) + 2
     # old path (fixed node or moving end, moving nodes, fixed node or moving end)
     lo = half - h - 1
     hi = half + h + 1
@@ -951,7 +957,8 @@ def step(st):
     masses = ws[W_MASS, :n]
     masses[:] = 0.0
     moved, deficit = sweep_cells(st, cells, dareas, count, wx, wy, first, n, masses)
-    ids = _replace(st, moving, n_moving, wx, wy, first, n, before, after)
+    _replace(st, moving, n_moving, wx, wy, first, n, before, after)
+    ids = wi[WI_IDS, :n]
     for j in range(n):
         update_geometry(st, ids[j])
     deposit(st, ids, masses, n)
@@ -980,7 +987,7 @@ def step(st):
     return RUNNING
 
 
-@njit(cache=True)
+@kernel
 def _reached_edge(st, ids, n):
     """Has the air, or the compact front ahead of it, reached a stop wall?
 
