@@ -347,7 +347,7 @@ def rasterize_polygon(xs, ys, dg, air):
 # link search
 
 
-@njit(cache=True, inline="always")
+@kernel
 def find_link(px, py, nrx, nry, flags, dg, offsets, offdist, lmax, cos_half):
     """Nearest candidate cell with conc < 1 seen from a node (SPEC section 3).
 
@@ -400,7 +400,7 @@ def find_link(px, py, nrx, nry, flags, dg, offsets, offdist, lmax, cos_half):
     return best_cell, best
 
 
-@njit(cache=True, inline="always")
+@kernel
 def find_link_turned(px, py, onx, ony, nnx, nny, old_cell, flags, dg, offsets, offdist, lmax,
                      cos_half):
     """The link after the node's normal turned from (onx, ony) to (nnx, nny).
