@@ -294,16 +294,16 @@ def _move_v2(st, centre, seg, sx, sy, ox, oy, wx, wy, cells, dareas, ticks):
     h = st[12][S.I_HALF]
     half = h + S.BOUNDARY
     t0 = rdtsc()
-    S.walk(st, centre, half, seg, sx, sy)
+    S.walk(st[0], st[1], st[4], st[11], centre, half, seg, sx, sy)
     lo = half - h - 1
     no = 2 * h + 3
     for r in range(no):  # the rasterizer reuses sx, sy as scratch
         ox[r] = sx[lo + r]
         oy[r] = sy[lo + r]
     t1 = rdtsc()
-    t, px, py, mx, my = S._target_spline(st, seg, sx, sy)
+    S._target_spline(st, seg, sx, sy)
     t2 = rdtsc()
-    n = S._place_nodes(st, t, px, py, mx, my, wx, wy)
+    n = S._place_nodes(st, wx, wy)
     t3 = rdtsc()
     count = S._rasterize_sweep(st, ox, oy, no, wx, wy, n + 2, True, True, cells, dareas)[0]
     t4 = rdtsc()
