@@ -344,6 +344,7 @@ def test_max_steps_zero_means_no_limit():
         {"numerics.thickness_noise_mode": "per_evaluation"},
         {"numerics.thickness_noise_mode": "per_update"},
         {"numerics.deposit": "link"},
+        {"numerics.front_stretch": False},
         {"numerics.stretch_length": "spacing"},
         {"numerics.stretch_length": "move"},
         {"model.yield_law": "janssen", "model.janssen_length_mm": 2.0},
@@ -431,22 +432,59 @@ def test_wedge_deposit_fills_the_strip_ahead_nearest_first():
     assert added == pytest.approx(mass, rel=1e-12)
 
 
-def test_wedge_deposit_thins_the_tips():
-    """Beads pushed along the normals leave a finger's tips thinner than its
-    sides (the paper's Eq. 8); given to the nearest free cell within 45
-    degrees (the link) they even the front out. Measured at the end of a run:
-    the mean L of nodes with kappa > 0.15 /mm against those with |kappa| < 0.05 /mm."""
-    ratios = {}
-    for deposit in ("wedge", "link"):
-        sim = Simulation(Config.build(phi=0.3, seed=0, **{"numerics.deposit": deposit}))
-        sim.run()
-        nf = sim._st[IX["nf"]]
-        ids = sim.node_ids[sim.node_state == MOBILE]
-        kappa, thick = nf[ids, stepper.KAPPA], nf[ids, stepper.DIST]
-        ratios[deposit] = thick[kappa > 0.15].mean() / thick[np.abs(kappa) < 0.05].mean()
-    # measured 0.753 (wedge) and 0.794 (link) at seed 0; 0.736, 0.725 and
-    # 0.854, 0.807 at seeds 1 and 2
-    assert ratios["wedge"] < 0.77 < ratios["link"]
+def test_stretched_front_goes_to_the_sides():
+    """The shed beads leave the new nodes in proportion and go, in equal
+    parts, ahead of the nodes within ``reach`` of chain on either side (on a
+    straight chain with 0.4 mm spacing and reach 1 mm: three nodes a side)."""
+    sim = make(0.3, seed=2, **{"domain.geometry": "line", "noise.amplitude": 0.0,
+                               "numerics.thickness_noise": 0.0})
+    st = sim._st
+    nf, conc, air = st[IX["nf"]], st[IX["conc"]], st[IX["air"]]
+    dg = st[IX["prm"]][stepper.P_GRID]
+    ids = sim.node_ids
+    mid = len(ids) // 2
+    before, after = ids[mid - 2], ids[mid + 2]
+    masses = np.ones(3)
+    old = conc * (1.0 - air)
+    stepper._shed_stretched_front(st, masses, 3, before, after, 0.6, 1.0)
+    np.testing.assert_allclose(masses, 0.8, rtol=1e-14)
+    gained = conc * (1.0 - air) - old
+    assert gained.min() >= 0.0
+    cx = (np.arange(conc.shape[1]) + 0.5) * dg
+    for end, outward in ((before, ids[mid - 4]), (after, ids[mid + 4])):
+        lo, hi = sorted((nf[end, X], nf[outward, X]))
+        near = (cx >= lo - 0.2 - dg) & (cx <= hi + 0.2 + dg)
+        assert gained[:, near].sum() == pytest.approx(0.3, rel=1e-12)
+    assert gained.sum() == pytest.approx(0.6, rel=1e-12)
+
+
+def tip_over_side_thickness(**overrides):
+    """Mean L of the nodes with kappa > 0.15 /mm over that of the nodes with
+    |kappa| < 0.05 /mm at the end of a default run (phi 0.3, seed 0)."""
+    sim = Simulation(Config.build(phi=0.3, seed=0, **overrides))
+    sim.run()
+    nf = sim._st[IX["nf"]]
+    ids = sim.node_ids[sim.node_state == MOBILE]
+    kappa, thick = nf[ids, stepper.KAPPA], nf[ids, stepper.DIST]
+    return thick[kappa > 0.15].mean() / thick[np.abs(kappa) < 0.05].mean()
+
+
+def test_tips_thinner_than_sides_as_eq8_says():
+    """A steady finger's side is marginal (paper Eq. 8): L_s = A / R + L_t, so
+    L_t / L_s = 0.50 at phi = 0.3. Beads pushed along the normals with the
+    stretched front passed to the sides (the defaults) come within 20 % of it
+    (measured 0.553 at seed 0; 0.588, 0.561 at seeds 1, 2); without the
+    stretch the tips are thicker (0.753), and with beads given to the link
+    (nearest free cell within 45 degrees) the front evens out (0.794)."""
+    expected = theory.tip_thickness(0.3) / (
+        theory.PAPER_A_MM2 / theory.tip_radius(0.3) + theory.tip_thickness(0.3))
+    assert expected == pytest.approx(0.50, abs=0.01)
+    stretched = tip_over_side_thickness()
+    wedge = tip_over_side_thickness(**{"numerics.front_stretch": False})
+    link = tip_over_side_thickness(**{"numerics.front_stretch": False,
+                                      "numerics.deposit": "link"})
+    assert abs(stretched / expected - 1) < 0.20
+    assert stretched < 0.65 < wedge < 0.77 < link
 
 
 # --------------------------------------------------------------------------

@@ -98,7 +98,7 @@ import sys
 from pathlib import Path
 from frictional_fingers import Config
 from frictional_fingers.runner import Interrupted, run_to_directory
-cfg = Config.build(phi=0.1, seed=3, **{"domain.width_mm": 150, "domain.height_mm": 150,
+cfg = Config.build(phi=0.1, seed=3, **{"domain.width_mm": 300, "domain.height_mm": 300,
                                       "output.checkpoint_every_s": 0.2})
 try:
     run_to_directory(cfg, Path(sys.argv[1]))

@@ -4,7 +4,6 @@ A reduced Fig. 11: phi = 0.1 ... 0.5 x 3 seeds on 100 x 100 mm with the
 defaults (about 15 s). Each phi's mean Lambda must lie within 20 % of the
 theory 2 sqrt(A) chi(phi), the band the issue sets, and the slope of Lambda
 against chi fitted through the origin within 10 % of the paper's 0.38 cm.
-phi = 0.4 is outside the band (1.23x, see docs/validation.md) and marked so.
 The convergence check (halving the node spacing) is slow: ``pytest -m slow``.
 """
 
@@ -31,10 +30,7 @@ def fig11():
     return {phi: mean_lambda(phi) for phi in PHIS}
 
 
-@pytest.mark.parametrize("phi", [
-    0.1, 0.2, 0.3,
-    pytest.param(0.4, marks=pytest.mark.xfail(strict=True, reason="Lambda 1.23x theory")),
-    0.5])
+@pytest.mark.parametrize("phi", PHIS)
 def test_lambda_within_20_percent_of_theory(fig11, phi):
     ratio = fig11[phi] / characteristic_length(phi)
     assert abs(ratio - 1) < 0.20, ratio

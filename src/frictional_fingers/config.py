@@ -79,6 +79,9 @@ class Numerics(_Section):
     deposit: Literal["link", "wedge"] = Field(
         "wedge", description="swept beads go to the node's link, or ahead of it (its wedge)"
     )
+    front_stretch: bool = Field(
+        True, description="the front a move stretches passes its beads to the sides"
+    )
 
     @model_validator(mode="after")
     def _odd_segment(self) -> Numerics:

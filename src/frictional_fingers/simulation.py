@@ -165,6 +165,7 @@ class Simulation:
         p[S.P_A] = c.model.a_mm2
         p[S.P_LMAX] = c.max_thickness
         p[S.P_COS_HALF] = np.cos(np.radians(num.sector_deg) / 2.0)
+        p[S.P_FRONT_STRETCH] = float(num.front_stretch)
         p[S.P_LNOISE] = num.thickness_noise * num.grid_mm
         p[S.P_WIDTH] = c.domain.width_mm
         p[S.P_HEIGHT] = c.domain.height_mm

@@ -63,8 +63,8 @@ from .spline import curvature_with, evaluate, solve_second_derivatives
 
 # float parameters
 (P_SPACING, P_GRID, P_MOVE, P_STRETCH, P_A, P_LMAX, P_COS_HALF, P_LNOISE, P_WIDTH,
- P_HEIGHT, P_MARGIN, P_JANSSEN, P_GRADIENT, P_EX, P_EY) = range(15)
-N_PRM = 15
+ P_HEIGHT, P_MARGIN, P_JANSSEN, P_GRADIENT, P_EX, P_EY, P_FRONT_STRETCH) = range(16)
+N_PRM = 16
 # integer parameters
 I_HALF, I_CURVE, I_LAW, I_NOISE_MODE, I_MAX_NEW, I_STOP_WALLS, I_DEPOSIT = range(7)
 N_IPRM = 7  # I_STOP_WALLS: bit w set if reaching wall w ends the run
@@ -563,6 +563,47 @@ def _deposit_in_wedge(st, node, m):
 
 
 @kernel
+def _shed_stretched_front(st, masses, n, before, after, stretched, reach):
+    """Move the beads of a front stretched along the interface to its sides.
+
+    A move that lengthens the interface by dl stretches the front ahead of
+    it (mean thickness L) as the paper's Eq. 10 does at a finger tip: the
+    front area L dl (``stretched``, cell-area units) leaves the moved stretch
+    for the nodes within ``reach`` (mm of chain, at least one node) on
+    either side. Taken from the new nodes' beads in proportion (at most 90 %
+    of them) and given in equal parts to those nodes' fronts; no cell is
+    emptied, so the flags stay monotone.
+    """
+    nf, ni, wi, ws = st[0], st[1], st[16], st[15]
+    total = 0.0
+    for j in range(n):
+        total += masses[j]
+    shed = min(stretched, 0.9 * total)
+    if shed <= 0.0:
+        return
+    sides = wi[WI_CELLS]  # free once the sweep is applied
+    ns = 0
+    for side in range(2):
+        p = before if side == 0 else after
+        walked = 0.0
+        while p >= 0 and (walked < reach or walked == 0.0) and ns < sides.shape[0]:
+            sides[ns] = p
+            ns += 1
+            q = ni[p, PREV] if side == 0 else ni[p, NEXT]
+            if q >= 0:
+                walked += np.hypot(nf[q, X] - nf[p, X], nf[q, Y] - nf[p, Y])
+            p = q
+    if ns == 0:
+        return
+    for j in range(n):
+        masses[j] -= shed * masses[j] / total
+    share = ws[W_DAREA]  # free once the sweep is applied
+    for j in range(ns):
+        share[j] = shed / ns
+    deposit(st, sides, share, ns)
+
+
+@kernel
 def sweep_cells(st, cells, dareas, count, wx, wy, first, n_new, masses):
     """Apply the air-fraction changes of a step and collect the moved beads.
 
@@ -957,10 +998,17 @@ def step(st):
     masses = ws[W_MASS, :n]
     masses[:] = 0.0
     moved, deficit = sweep_cells(st, cells, dareas, count, wx, wy, first, n, masses)
+    thick = 0.0  # mean front thickness of the moving nodes, mm
+    for r in range(n_moving):
+        thick += st[0][moving[r], DIST] / n_moving
     _replace(st, moving, n_moving, wx, wy, first, n, before, after)
     ids = wi[WI_IDS, :n]
     for j in range(n):
         update_geometry(st, ids[j])
+    if prm[P_FRONT_STRETCH] > 0.0 and new_length > old_length:
+        _shed_stretched_front(st, masses, n, before, after,
+                              thick * (new_length - old_length) / (prm[P_GRID] * prm[P_GRID]),
+                              thick)
     deposit(st, ids, masses, n)
     if deficit > 0.0:
         withdraw(st, ids, n, deficit)
