@@ -2,6 +2,7 @@
 with the cost per step early and late in the run.
 
     python benchmarks/experiment_cell.py OUT_DIR [--phi 0.2,0.43] [--geometry nozzle,line,radial]
+        [--seeds 0,1,2]
 
 Writes OUT_DIR/<geometry>-phi<phi>/ (run.h5, summary.json, pattern.png) and
 prints, per run, steps/s over the first and the last fifth of its steps.
@@ -42,29 +43,32 @@ def main():
     ap.add_argument("--geometry", default="nozzle,line")
     ap.add_argument("--width", type=float, default=200.0)
     ap.add_argument("--height", type=float, default=300.0)
+    ap.add_argument("--seeds", default="0")
     args = ap.parse_args()
     rows = []
-    for geometry in args.geometry.split(","):
-        for phi in (float(p) for p in args.phi.split(",")):
-            cfg = Config.build(phi=phi, name=f"{geometry}-phi{phi:g}", **{
-                "domain.geometry": geometry, "domain.width_mm": args.width,
-                "domain.height_mm": args.height})
-            sim, early, late, n0, n1 = measure(cfg)
-            s = sim.summary()
-            out = args.out / cfg.run_name
-            out.mkdir(parents=True, exist_ok=True)
-            (out / "summary.json").write_text(json.dumps(s, indent=2))
-            save_pattern(out / "pattern.png", sim, title=(
-                f"{geometry}, phi = {phi:g}: {s['steps']} steps, Lambda {s['lambda_mm']:.2f} mm "
-                f"(theory {s['lambda_theory_mm']:.2f})"))
-            row = {"geometry": geometry, "phi": phi, "steps": s["steps"], "stop": s["stop_reason"],
-                   "lambda_mm": round(s["lambda_mm"], 3),
-                   "lambda_theory_mm": round(s["lambda_theory_mm"], 3),
-                   "mass_drift": s["mass_relative_drift"], "wall_s": round(s["wall_s"], 1),
-                   "nodes_early": n0, "nodes_late": n1, "steps_per_s_early": round(early),
-                   "steps_per_s_late": round(late), "late_over_early": round(late / early, 3)}
-            rows.append(row)
-            print(json.dumps(row), flush=True)
+    runs = [(g, float(p), int(s)) for g in args.geometry.split(",") for p in args.phi.split(",")
+            for s in args.seeds.split(",")]
+    for geometry, phi, seed in runs:
+        cfg = Config.build(phi=phi, seed=seed, name=f"{geometry}-phi{phi:g}-seed{seed}", **{
+            "domain.geometry": geometry, "domain.width_mm": args.width,
+            "domain.height_mm": args.height})
+        sim, early, late, n0, n1 = measure(cfg)
+        s = sim.summary()
+        out = args.out / cfg.run_name
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.json").write_text(json.dumps(s, indent=2))
+        save_pattern(out / "pattern.png", sim, title=(
+            f"{geometry}, phi = {phi:g}: {s['steps']} steps, Lambda {s['lambda_mm']:.2f} mm "
+            f"(theory {s['lambda_theory_mm']:.2f})"))
+        row = {"geometry": geometry, "phi": phi, "seed": seed, "steps": s["steps"],
+               "stop": s["stop_reason"],
+               "lambda_mm": round(s["lambda_mm"], 3),
+               "lambda_theory_mm": round(s["lambda_theory_mm"], 3),
+               "mass_drift": s["mass_relative_drift"], "wall_s": round(s["wall_s"], 1),
+               "nodes_early": n0, "nodes_late": n1, "steps_per_s_early": round(early),
+               "steps_per_s_late": round(late), "late_over_early": round(late / early, 3)}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
     (args.out / "experiment_cell.json").write_text(json.dumps(rows, indent=2))
 
 
