@@ -62,6 +62,23 @@ def test_nozzle_ends_slide_along_the_inlet_wall():
     assert now[0] > start[0] + 1.0 and now[1] < start[1] - 1.0  # both ends moved outward
 
 
+@pytest.mark.parametrize("geometry", ["nozzle", "line"])
+def test_pinned_end_nodes_stay_put(geometry):
+    """With ``domain.end_nodes = "pinned"`` the ends never move, the rest of
+    the chain does, and a nozzle's air grows into the cell instead of along
+    the inlet wall."""
+    sim = make(geometry, 0.3, **{"domain.end_nodes": "pinned"})
+    start = sim.chain_xy[[0, -1]].copy()
+    sim.run()
+    np.testing.assert_array_equal(sim.chain_xy[[0, -1]], start)
+    s = sim.summary()
+    assert s["stop_reason"] in ("edge", "all_stagnant") and s["steps"] > 1000
+    assert s["mass_relative_drift"] < 1e-9 and s["self_crossings"] == 0
+    if geometry == "nozzle":  # the air's extent along the wall stays that of the nozzle
+        on_wall = sim.chain_xy[sim.chain_xy[:, 1] < 1.0, 0]
+        assert on_wall.max() - on_wall.min() < 2 * 2.0 + 2.0
+
+
 def test_line_stops_at_the_far_side():
     sim = make("line", 0.3, width=30, height=30)
     sim.run()

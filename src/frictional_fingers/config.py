@@ -45,6 +45,9 @@ class Domain(_Section):
     initial_beads: Literal["front", "removed"] = Field(
         "front", description="beads of the initial air disc: pushed into a front, or removed"
     )
+    end_nodes: Literal["slide", "pinned"] = Field(
+        "slide", description="an open chain's end nodes slide along their wall, or stay put"
+    )
 
 
 class Model(_Section):

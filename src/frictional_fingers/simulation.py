@@ -185,6 +185,7 @@ class Simulation:
         p[S.I_NOISE_MODE] = stepper.NOISE_MODES[num.thickness_noise_mode]
         p[S.I_MAX_NEW] = 4 * num.segment_nodes
         p[S.I_DEPOSIT] = stepper.DEPOSITS[num.deposit]
+        p[S.I_PINNED] = int(self.config.domain.end_nodes == "pinned")
         return p
 
     # -- stepping ----------------------------------------------------------

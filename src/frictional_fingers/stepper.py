@@ -66,8 +66,9 @@ from .spline import curvature_with, evaluate, solve_second_derivatives
  P_HEIGHT, P_MARGIN, P_JANSSEN, P_GRADIENT, P_EX, P_EY, P_FRONT_STRETCH) = range(16)
 N_PRM = 16
 # integer parameters
-I_HALF, I_CURVE, I_LAW, I_NOISE_MODE, I_MAX_NEW, I_STOP_WALLS, I_DEPOSIT = range(7)
-N_IPRM = 7  # I_STOP_WALLS: bit w set if reaching wall w ends the run
+I_HALF, I_CURVE, I_LAW, I_NOISE_MODE, I_MAX_NEW, I_STOP_WALLS, I_DEPOSIT, I_PINNED = range(8)
+N_IPRM = 8  # I_STOP_WALLS: bit w set if reaching wall w ends the run; I_PINNED: 1 if the
+# end nodes of an open chain stay where they are
 # when the thickness noise is drawn
 PER_NODE, PER_MOVE, PER_EVALUATION, PER_UPDATE = 0, 1, 2, 3
 NOISE_MODES = {"per_node": PER_NODE, "per_move": PER_MOVE, "per_evaluation": PER_EVALUATION,
@@ -356,8 +357,20 @@ def _still_mobile(st, node):
 
 @njit(cache=True, inline="always")
 def _eligible(st, node):
-    """Whole moving segment (node and I_HALF neighbours each side) mobile?"""
+    """Whole moving segment (node and I_HALF neighbours each side) mobile?
+
+    With pinned end nodes, no segment whose target spline reaches an end of
+    the chain (I_HALF + BOUNDARY nodes each side) may move.
+    """
     ni, flags, h = st[1], st[8], st[12][I_HALF]
+    if st[12][I_PINNED]:
+        p = node
+        q = node
+        for _ in range(h + BOUNDARY):
+            p = ni[p, PREV] if p >= 0 else -1
+            q = ni[q, NEXT] if q >= 0 else -1
+            if p < 0 or q < 0:
+                return False
     p = node
     q = node
     for _ in range(h):
