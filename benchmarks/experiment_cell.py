@@ -2,7 +2,7 @@
 with the cost per step early and late in the run.
 
     python benchmarks/experiment_cell.py OUT_DIR [--phi 0.2,0.43] [--geometry nozzle,line,radial]
-        [--seeds 0,1,2]
+        [--seeds 0,1,2] [--set domain.end_nodes=pinned ...]
 
 Writes OUT_DIR/<geometry>-phi<phi>/ (run.h5, summary.json, pattern.png) and
 prints, per run, steps/s over the first and the last fifth of its steps.
@@ -44,14 +44,17 @@ def main():
     ap.add_argument("--width", type=float, default=200.0)
     ap.add_argument("--height", type=float, default=300.0)
     ap.add_argument("--seeds", default="0")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a config override, as for fingers run")
     args = ap.parse_args()
+    overrides = dict(item.split("=", 1) for item in args.set)
     rows = []
     runs = [(g, float(p), int(s)) for g in args.geometry.split(",") for p in args.phi.split(",")
             for s in args.seeds.split(",")]
     for geometry, phi, seed in runs:
         cfg = Config.build(phi=phi, seed=seed, name=f"{geometry}-phi{phi:g}-seed{seed}", **{
             "domain.geometry": geometry, "domain.width_mm": args.width,
-            "domain.height_mm": args.height})
+            "domain.height_mm": args.height, **overrides})
         sim, early, late, n0, n1 = measure(cfg)
         s = sim.summary()
         out = args.out / cfg.run_name
