@@ -269,3 +269,15 @@ def test_snapshot_field_round_trip(tmp_path):
     np.testing.assert_allclose(snap.concentration, sim.concentration, rtol=0, atol=1e-6)
     np.testing.assert_allclose(snap.air_fraction, sim.air_fraction, rtol=0, atol=1e-6)
     assert np.array_equal(snap.chain_xy, sim.chain_xy)
+
+
+def test_fig9_rows_with_fewer_snapshots_than_columns(finished):
+    # a run with few snapshots leaves its extra panels blank, not as empty axes
+    from frictional_fingers.plotting import figure_fig9
+
+    out, _ = finished
+    run = open_run(out)
+    n = len(run.snapshot_info)
+    fig = figure_fig9([run], columns=n + 2)
+    shown = [ax.axison for ax in fig.axes]
+    assert shown == [True] * n + [False, False]

@@ -231,9 +231,12 @@ def figure_fig9(runs: list, columns: int = 4):
                              squeeze=False)
     for row, run in zip(axes, runs):
         grid = run.config.numerics.grid_mm
-        for ax, k in zip(row, _pick_snapshots(len(run.snapshot_info), columns)):
+        picked = _pick_snapshots(len(run.snapshot_info), columns)
+        for ax, k in zip(row, picked):
             snap = run.snapshot(k)
             plot_pattern(snap.concentration, snap.air_mask, grid, ax=ax,
                          title=f"phi = {run.config.phi:g}, t = {snap.time_s / 3600:.2f} h")
+        for ax in row[len(picked):]:  # a short run has fewer snapshots than columns
+            ax.set_axis_off()
     fig.tight_layout()
     return fig
