@@ -13,6 +13,7 @@ import pytest
 
 from frictional_fingers import Config, RunFileError, Simulation, open_run
 from frictional_fingers.runner import resume_directory, run_to_directory
+from frictional_fingers.field import FULL
 from frictional_fingers.stepper import SERIES
 
 
@@ -69,6 +70,15 @@ def test_reopen_series_and_snapshots(finished):
     last = run.snapshot(-1)
     assert last.chain_xy.shape == (summary["nodes"], 2)
     assert last.concentration.shape == last.air_fraction.shape
+    # the same run in memory: the snapshot's compact front is exact, the rest
+    # within float32 rounding of the change
+    sim = Simulation(small())
+    sim.run()
+    compact = sim.concentration >= FULL
+    assert compact.sum() > 100
+    np.testing.assert_array_equal(last.concentration >= FULL, compact)
+    assert np.all(last.concentration[compact] == 1.0)
+    np.testing.assert_allclose(last.concentration, sim.concentration, rtol=0, atol=1e-7)
 
 
 @pytest.mark.parametrize("stops", [[1], [700, 2300], [1500, 1501, 4000]])

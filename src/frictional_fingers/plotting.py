@@ -9,15 +9,12 @@ from typing import Any
 
 import numpy as np
 
+from .field import FULL
+
 AIR_RGB = (1.0, 1.0, 1.0)
 FRONT_RGB = (0.08, 0.06, 0.05)
 SEDIMENT_LIGHT = np.array([0.86, 0.83, 0.76])  # f = 0
 SEDIMENT_DARK = np.array([0.35, 0.32, 0.28])  # f just below 1
-
-
-# compact as drawn: snapshots store f - reference in float32 (relative error
-# ~6e-8), so a cell with f = 1 can come back a little below the field's FULL
-COMPACT_SHOWN = 1.0 - 1e-6
 
 
 def pattern_rgb(concentration: np.ndarray, air_mask: np.ndarray) -> np.ndarray:
@@ -25,7 +22,7 @@ def pattern_rgb(concentration: np.ndarray, air_mask: np.ndarray) -> np.ndarray:
     greys that darken with concentration."""
     f = np.clip(concentration, 0.0, 1.0)[..., None]
     rgb = SEDIMENT_LIGHT + (SEDIMENT_DARK - SEDIMENT_LIGHT) * f
-    rgb[concentration >= COMPACT_SHOWN] = FRONT_RGB
+    rgb[concentration >= FULL] = FRONT_RGB
     rgb[air_mask] = AIR_RGB
     return rgb
 

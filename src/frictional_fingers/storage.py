@@ -17,6 +17,8 @@ Layout of ``DIR/run.h5`` (format version 1)::
                           pattern's bounding box plus L_max; zero change outside)
         concentration_change  (j1 - j0, i1 - i0) float32, gzip: f minus the
                           reference in the window
+        compact           (j1 - j0, i1 - i0) uint8, gzip: 1 where f = 1 (the
+                          float32 change cannot restore 1 exactly)
         air_fraction      (j1 - j0, i1 - i0) float32, gzip: air-covered fraction
     /checkpoint/<array>   the complete state (float64/int64, exact) at the last
                           checkpoint before the run finished; attrs: step,
@@ -42,6 +44,7 @@ import numpy as np
 
 from . import __version__, stepper
 from .config import Config, ConfigError
+from .field import FULL
 
 FORMAT = "frictional-fingers run"
 FORMAT_VERSION = 1
@@ -96,6 +99,7 @@ class _Pending:
     node_state: np.ndarray
     window: np.ndarray
     change: np.ndarray
+    compact: np.ndarray
     air: np.ndarray
 
 
@@ -116,10 +120,11 @@ def snapshot_of(sim, reference: np.ndarray) -> _Pending:
         j0 = max(int((xy[:, 1].min() - pad) / dg), 0)
         j1 = min(int((xy[:, 1].max() + pad) / dg) + 1, ny)
     win = (slice(j0, j1), slice(i0, i1))
-    change = (sim.concentration[win] - reference[win]).astype(np.float32)
+    conc = sim.concentration[win]
     return _Pending(sim.steps, sim.air_area_mm2, sim.time_s, xy, sim.node_state,
-                    np.array([j0, j1, i0, i1], np.int64), change,
-                    sim.air_fraction[win].astype(np.float32))
+                    np.array([j0, j1, i0, i1], np.int64),
+                    (conc - reference[win]).astype(np.float32),
+                    (conc >= FULL).astype(np.uint8), sim.air_fraction[win].astype(np.float32))
 
 
 class RunWriter:
@@ -194,7 +199,7 @@ class RunWriter:
             s.create_dataset("node_state", data=snap.node_state.astype(np.int8))
             s.create_dataset("window", data=snap.window)
             for name, data in (("concentration_change", snap.change),
-                               ("air_fraction", snap.air)):
+                               ("compact", snap.compact), ("air_fraction", snap.air)):
                 s.create_dataset(name, data=data, compression="gzip", compression_opts=1,
                                  shuffle=True)
         if summary is None:
@@ -263,6 +268,8 @@ class RunData:
             j0, j1, i0, i1 = g["window"][()]
             conc = self._reference.copy()
             conc[j0:j1, i0:i1] += g["concentration_change"][()]
+            if "compact" in g:  # files written before it have f = 1 only to float32
+                conc[j0:j1, i0:i1][g["compact"][()].astype(bool)] = 1.0
             air = np.zeros(conc.shape, np.float32)
             air[j0:j1, i0:i1] = g["air_fraction"][()]
             return Snapshot(int(g.attrs["step"]), float(g.attrs["air_area_mm2"]),
