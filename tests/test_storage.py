@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from frictional_fingers import Config, RunFileError, Simulation, open_run
-from frictional_fingers.runner import resume_directory, run_to_directory
 from frictional_fingers.field import FULL
+from frictional_fingers.runner import resume_directory, run_to_directory
 from frictional_fingers.stepper import SERIES
 
 
