@@ -1011,14 +1011,16 @@ def step(st):
     masses = ws[W_MASS, :n]
     masses[:] = 0.0
     moved, deficit = sweep_cells(st, cells, dareas, count, wx, wy, first, n, masses)
-    thick = 0.0  # mean front thickness of the moving nodes, mm
-    for r in range(n_moving):
-        thick += st[0][moving[r], DIST] / n_moving
+    stretch = prm[P_FRONT_STRETCH] > 0.0 and new_length > old_length
+    thick = 0.0  # mean front thickness of the moving nodes (read before they move), mm
+    if stretch:
+        for r in range(n_moving):
+            thick += st[0][moving[r], DIST] / n_moving
     _replace(st, moving, n_moving, wx, wy, first, n, before, after)
     ids = wi[WI_IDS, :n]
     for j in range(n):
         update_geometry(st, ids[j])
-    if prm[P_FRONT_STRETCH] > 0.0 and new_length > old_length:
+    if stretch:
         _shed_stretched_front(st, masses, n, before, after,
                               thick * (new_length - old_length) / (prm[P_GRID] * prm[P_GRID]),
                               thick)
