@@ -58,6 +58,16 @@ ops = st.lists(
 )
 
 
+def apply(op, node, key, heap, nf, ni, cnt, ref):
+    """One queue operation, mirrored in the reference dict ``ref``."""
+    if op == "set":
+        heap_set(heap, nf, ni, cnt, SLOT, node, key)
+        ref[node] = key
+    else:
+        heap_remove(heap, nf, ni, cnt, SLOT, node)
+        ref.pop(node, None)
+
+
 @settings(deadline=None, max_examples=200)
 @given(ops)
 def test_heap_against_reference(sequence):
@@ -65,12 +75,7 @@ def test_heap_against_reference(sequence):
     cnt = np.zeros(9, np.int64)
     ref = {}
     for op, node, key in sequence:
-        if op == "set":
-            heap_set(heap, nf, ni, cnt, SLOT, node, key)
-            ref[node] = key
-        else:
-            heap_remove(heap, nf, ni, cnt, SLOT, node)
-            ref.pop(node, None)
+        apply(op, node, key, heap, nf, ni, cnt, ref)
         check_heap(heap, nf, ni, cnt, ref)
     # popping the top repeatedly yields the reference order
     order = []
@@ -88,13 +93,8 @@ def test_heap_random_long_sequence(rng):
     ref = {}
     for _ in range(3000):
         node = int(rng.integers(n))
-        if rng.random() < 0.7:
-            key = float(rng.integers(-50, 50)) if rng.random() < 0.5 else float(rng.normal())
-            heap_set(heap, nf, ni, cnt, SLOT, node, key)
-            ref[node] = key
-        else:
-            heap_remove(heap, nf, ni, cnt, SLOT, node)
-            ref.pop(node, None)
+        key = float(rng.integers(-50, 50)) if rng.random() < 0.5 else float(rng.normal())
+        apply("set" if rng.random() < 0.7 else "remove", node, key, heap, nf, ni, cnt, ref)
     check_heap(heap, nf, ni, cnt, ref)
 
 

@@ -396,14 +396,20 @@ def test_rasterize_polygon_is_exact(poly, dg):
     tol = 64 * EPS * (xy.max() / dg) * crossings * dg * dg
     assert air.sum() * dg * dg == pytest.approx(area, rel=1e-12, abs=tol)
     # per cell: the fan of triangles from the star centre tiles the polygon
-    fan = np.zeros(n * n)
-    k = len(xy)
-    for a in range(k):
-        b = (a + 1) % k
-        cells, dareas = _raster_tri((cx, cy, *xy[a], *xy[b]), dg, n, n)
-        np.add.at(fan, cells, dareas)
+    fan = _fan_coverage(xy, cx, cy, dg, n)
     np.testing.assert_allclose(air.ravel(), np.abs(fan), rtol=0, atol=1e-12)
     assert np.all((air >= 0) & (air <= 1))
+
+
+def _fan_coverage(xy, cx, cy, dg, n):
+    """Signed per-cell coverage of a star polygon summed over the triangles
+    from its centre (cx, cy) to each edge: an independent reference."""
+    fan = np.zeros(n * n)
+    for a in range(len(xy)):
+        b = (a + 1) % len(xy)
+        cells, dareas = _raster_tri((cx, cy, *xy[a], *xy[b]), dg, n, n)
+        np.add.at(fan, cells, dareas)
+    return fan
 
 
 def _raster_loop(xy, dg, nx, ny, buf_size=100_000):
@@ -427,12 +433,7 @@ def test_rasterize_loop_is_exact_and_signed(poly, dg):
     assert dareas.sum() * dg * dg == pytest.approx(area, rel=1e-12, abs=tol)
     got = np.zeros(n * n)
     got[cells] = dareas
-    fan = np.zeros(n * n)
-    k = len(xy)
-    for a in range(k):
-        b = (a + 1) % k
-        c, d = _raster_tri((cx, cy, *xy[a], *xy[b]), dg, n, n)
-        np.add.at(fan, c, d)
+    fan = _fan_coverage(xy, cx, cy, dg, n)
     # cells below the kernel's 1e-13 cut-off are left out
     np.testing.assert_allclose(got, fan, rtol=0, atol=1e-12)
 
