@@ -193,33 +193,15 @@ def walk(nf, ni, cnt, prm, node, k, ids, xs, ys):
     the end's wall (id -1): the interface meets a wall at a right angle and
     its curvature and normal near the wall are those of the mirrored curve.
     """
+    _gather(nf, ni, cnt, prm, node, k, xs, ys)
     ids[k] = node
-    xs[k] = nf[node, X]
-    ys[k] = nf[node, Y]
-    back = k
-    ahead = k
     p = node
-    for r in range(1, k + 1):
-        p = ni[p, PREV]
-        if p < 0:
-            back = r - 1
-            break
-        ids[k - r] = p
-        xs[k - r] = nf[p, X]
-        ys[k - r] = nf[p, Y]
     q = node
     for r in range(1, k + 1):
-        q = ni[q, NEXT]
-        if q < 0:
-            ahead = r - 1
-            break
+        p = ni[p, PREV] if p >= 0 else -1
+        q = ni[q, NEXT] if q >= 0 else -1
+        ids[k - r] = p
         ids[k + r] = q
-        xs[k + r] = nf[q, X]
-        ys[k + r] = nf[q, Y]
-    if back < k or ahead < k:
-        ids[:k - back] = -1
-        ids[k + ahead + 1:2 * k + 1] = -1
-        _fill_mirrors(cnt, prm, k, back, ahead, xs, ys)
 
 
 @njit(cache=True, inline="always")
