@@ -27,6 +27,13 @@ def _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
     return (d1 * d2 < 0.0) and (d3 * d4 < 0.0)
 
 
+@njit(cache=True, inline="always")
+def _segment_cells(x, y, s, t, x0, y0, cell):
+    """Range of bucket columns and rows the bounding box of segment s-t touches."""
+    return (int((min(x[s], x[t]) - x0) / cell), int((max(x[s], x[t]) - x0) / cell),
+            int((min(y[s], y[t]) - y0) / cell), int((max(y[s], y[t]) - y0) / cell))
+
+
 @njit(cache=True)
 def _count_crossings(x, y, cell, closed):
     n = x.shape[0]
@@ -37,11 +44,7 @@ def _count_crossings(x, y, cell, closed):
     # bucket every segment into each grid cell its bounding box touches
     counts = np.zeros(nx * ny + 1, np.int64)
     for s in range(m):
-        t = (s + 1) % n
-        i0 = int((min(x[s], x[t]) - x0) / cell)
-        i1 = int((max(x[s], x[t]) - x0) / cell)
-        j0 = int((min(y[s], y[t]) - y0) / cell)
-        j1 = int((max(y[s], y[t]) - y0) / cell)
+        i0, i1, j0, j1 = _segment_cells(x, y, s, (s + 1) % n, x0, y0, cell)
         for j in range(j0, j1 + 1):
             for i in range(i0, i1 + 1):
                 counts[j * nx + i + 1] += 1
@@ -49,11 +52,7 @@ def _count_crossings(x, y, cell, closed):
     fill = starts[:-1].copy()
     items = np.empty(starts[-1], np.int64)
     for s in range(m):
-        t = (s + 1) % n
-        i0 = int((min(x[s], x[t]) - x0) / cell)
-        i1 = int((max(x[s], x[t]) - x0) / cell)
-        j0 = int((min(y[s], y[t]) - y0) / cell)
-        j1 = int((max(y[s], y[t]) - y0) / cell)
+        i0, i1, j0, j1 = _segment_cells(x, y, s, (s + 1) % n, x0, y0, cell)
         for j in range(j0, j1 + 1):
             for i in range(i0, i1 + 1):
                 items[fill[j * nx + i]] = s
