@@ -766,13 +766,52 @@ def _place_nodes(st, wx, wy):
 
 
 @kernel
+def _spline_crossing(st, wall, at_start):
+    """Where the target spline crosses ``wall``, from the arc-length samples of
+    :func:`_place_nodes` (a chord between two placed nodes would put an end
+    node that should advance behind the curve: between two nodes mirrored
+    about the wall it would not move at all)."""
+    prm, ws = st[11], st[15]
+    width, height = prm[P_WIDTH], prm[P_HEIGHT]
+    xs = ws[W_PLACE + 2]
+    ys = ws[W_PLACE + 3]
+    ns = 2 * SAMPLES
+    a = -1
+    for q in range(ns + 1):
+        if wall_distance(xs[q], ys[q], wall, width, height) < 0.0:
+            if at_start:
+                a = q  # the last sample beyond the wall
+            elif a < 0:
+                a = q  # the first
+    b = min(max(a + 1 if at_start else a - 1, 0), ns)  # sample 0 (or ns) is beyond the wall
+    da = wall_distance(xs[a], ys[a], wall, width, height)
+    db = wall_distance(xs[b], ys[b], wall, width, height)
+    f = da / (da - db) if da != db else 0.0
+    return _onto_wall(xs[a] + f * (xs[b] - xs[a]), ys[a] + f * (ys[b] - ys[a]), wall, width,
+                      height)
+
+
+@njit(cache=True, inline="always")
+def _onto_wall(x, y, wall, width, height):
+    """The point (x, y) moved onto ``wall`` along the wall's normal."""
+    if wall == LEFT:
+        return 0.0, y
+    if wall == RIGHT:
+        return width, y
+    if wall == BOTTOM:
+        return x, 0.0
+    return x, height
+
+
+@kernel
 def _clip_to_wall(st, wall, wx, wy, nw, at_start):
     """Cut the new path where it crosses an end's wall from its mirror side.
 
     ``at_start``: the path starts beyond the wall (the head's side) rather
     than ends there. The path is rewritten in place to its inside part, whose
-    first (or last) point is the crossing, exactly on the wall. Points closer
-    than 0.3 node spacings to the crossing are dropped. Returns the new count.
+    first (or last) point is where the target spline crosses the wall (the
+    new end node). Points closer than 0.3 node spacings to the crossing are
+    dropped. Returns the new count.
     """
     prm = st[11]
     width, height = prm[P_WIDTH], prm[P_HEIGHT]
@@ -785,19 +824,7 @@ def _clip_to_wall(st, wall, wx, wy, nw, at_start):
     for j in range(nw):
         if wall_distance(wx[j], wy[j], wall, width, height) < 0.0:
             last_out = j
-    da = wall_distance(wx[last_out], wy[last_out], wall, width, height)
-    db = wall_distance(wx[last_out + 1], wy[last_out + 1], wall, width, height)
-    f = da / (da - db) if da != db else 0.0
-    cx = wx[last_out] + f * (wx[last_out + 1] - wx[last_out])
-    cy = wy[last_out] + f * (wy[last_out + 1] - wy[last_out])
-    if wall == LEFT:
-        cx = 0.0
-    elif wall == RIGHT:
-        cx = width
-    elif wall == BOTTOM:
-        cy = 0.0
-    else:
-        cy = height
+    cx, cy = _spline_crossing(st, wall, at_start)
     first = last_out + 1
     if first < nw - 1 and np.hypot(wx[first] - cx, wy[first] - cy) < 0.3 * prm[P_SPACING]:
         first += 1
