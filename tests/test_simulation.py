@@ -344,6 +344,7 @@ def test_max_steps_zero_means_no_limit():
         {"numerics.thickness_noise_mode": "per_evaluation"},
         {"numerics.thickness_noise_mode": "per_update"},
         {"numerics.deposit": "link"},
+        {"numerics.deposit": "wedge_front"},
         {"numerics.front_stretch": False},
         {"numerics.stretch_length": "spacing"},
         {"numerics.stretch_length": "move"},
@@ -430,6 +431,37 @@ def test_wedge_deposit_fills_the_strip_ahead_nearest_first():
     np.testing.assert_array_equal(conc.ravel()[expected[:3]], 1.0)
     added = ((conc - before) * (1.0 - air)).sum()
     assert added == pytest.approx(mass, rel=1e-12)
+
+
+def test_wedge_front_fills_only_as_deep_as_the_front():
+    """``wedge_front``: a node's wedge takes beads only out to its front
+    thickness (link distance) plus one cell. On a straight front whose strip
+    ahead of one node is compact 1.6 mm deep while the strips beside it are
+    not, the node's link is beside its strip (L + one cell < 1.6 mm), so its
+    beads stay out of its own strip and go back to the caller for the link;
+    the plain wedge fills the strip deeper."""
+    kw = {"domain.geometry": "line", "noise.amplitude": 0.0, "numerics.thickness_noise": 0.0}
+    depth = 1.6  # mm of compact strip (the front beside it is 0.81 mm thick)
+    for deposit in ("wedge", "wedge_front"):
+        sim = make(0.3, seed=2, **{**kw, "numerics.deposit": deposit})
+        st = sim._st
+        nf, conc, air, flags = st[IX["nf"]], st[IX["conc"]], st[IX["air"]], st[IX["flags"]]
+        dg = st[IX["prm"]][stepper.P_GRID]
+        node = sim.node_ids[len(sim.node_ids) // 2]
+        strip = wedge_cells_by_brute_force(st, node)
+        d = np.hypot((strip % conc.shape[1] + 0.5) * dg - nf[node, X],
+                     (strip // conc.shape[1] + 0.5) * dg - nf[node, Y])
+        conc.flat[strip[d <= depth]] = 1.0
+        flags.flat[strip[d <= depth]] |= COMPACT
+        before = conc.copy()
+        rest = stepper._deposit_in_wedge(st, node, 0.5)
+        gained = (conc - before) * (1.0 - air)
+        if deposit == "wedge":
+            assert rest == 0.0 and gained.sum() == pytest.approx(0.5, rel=1e-12)
+            assert gained.ravel()[strip[d > depth]].sum() == pytest.approx(0.5, rel=1e-12)
+        else:
+            assert nf[node, stepper.DIST] + dg < depth  # the link is beside the strip
+            assert rest == 0.5 and not gained.any()
 
 
 def test_stretched_front_goes_to_the_sides():

@@ -79,8 +79,9 @@ class Numerics(_Section):
     thickness_noise_mode: Literal["per_node", "per_move", "per_evaluation", "per_update"] = Field(
         "per_node", description="when the L noise is drawn"
     )
-    deposit: Literal["link", "wedge"] = Field(
-        "wedge", description="swept beads go to the node's link, or ahead of it (its wedge)"
+    deposit: Literal["link", "wedge", "wedge_front"] = Field(
+        "wedge", description="swept beads go to the node's link, or ahead of it (its wedge), "
+        "or into its wedge only as deep as its front (wedge_front)"
     )
     front_stretch: bool = Field(
         True, description="the front a move stretches passes its beads to the sides"

@@ -74,8 +74,8 @@ PER_NODE, PER_MOVE, PER_EVALUATION, PER_UPDATE = 0, 1, 2, 3
 NOISE_MODES = {"per_node": PER_NODE, "per_move": PER_MOVE, "per_evaluation": PER_EVALUATION,
                "per_update": PER_UPDATE}
 # where a node's swept beads go: its link, or the free cells of its wedge
-TO_LINK, TO_WEDGE = 0, 1
-DEPOSITS = {"link": TO_LINK, "wedge": TO_WEDGE}
+TO_LINK, TO_WEDGE, TO_WEDGE_FRONT = 0, 1, 2
+DEPOSITS = {"link": TO_LINK, "wedge": TO_WEDGE, "wedge_front": TO_WEDGE_FRONT}
 # counters
 (C_STEP, C_HEAD, C_NODES, C_HEAP, C_FREE, C_STOP, C_STAGNANT, C_DEFICIT,
  C_FALLBACK, C_TAIL, C_WALL_HEAD, C_WALL_TAIL, C_REJECTED) = range(13)
@@ -449,7 +449,7 @@ def pick(st):
 def deposit(st, nodes, masses, n):
     """Put masses[k] (cell-area units) of beads into the front ahead of nodes[k].
 
-    With the wedge deposit the beads first fill the node's wedge (see
+    With a wedge deposit the beads first fill the node's wedge (see
     :func:`_deposit_in_wedge`); the rest, or all of it with the link deposit,
     goes to the node's link, a full link passing the rest to the next one. A
     node with no link left turns stagnant and its rest goes to the other
@@ -457,7 +457,7 @@ def deposit(st, nodes, masses, n):
     cell anywhere.
     """
     nf, ni, cnt, conc, air, flags, prm = st[0], st[1], st[4], st[6], st[7], st[8], st[11]
-    if st[12][I_DEPOSIT] == TO_WEDGE:
+    if st[12][I_DEPOSIT] != TO_LINK:
         for k in range(n):
             if ni[nodes[k], STATE] == MOBILE:
                 masses[k] = _deposit_in_wedge(st, nodes[k], masses[k])
@@ -521,7 +521,10 @@ def _deposit_in_wedge(st, node, m):
     Where the normals converge (a concave front) the wedge closes; its part
     narrower than half a cell is left out, so the rest goes to the node's
     link and fills the corner evenly instead of growing a spike of single
-    cells towards the focus.
+    cells towards the focus. With ``wedge_front`` the wedge takes beads only
+    out to the node's front thickness (its link distance) plus one cell: a
+    node whose own wedge is filled deeper than the front beside it (which
+    sets its L) passes the rest to its link instead of growing a spike.
     """
     nf, ni, conc, air, flags, offsets, offdist, prm, offstart = (
         st[0], st[1], st[6], st[7], st[8], st[9], st[10], st[11], st[14])
@@ -530,6 +533,10 @@ def _deposit_in_wedge(st, node, m):
     bx, by, bex, bey = _wedge_edge(st, node, nxt, prev)
     x, y, ux, uy = nf[node, X], nf[node, Y], nf[node, NX], nf[node, NY]
     dg, lmax, cos_half = prm[P_GRID], prm[P_LMAX], prm[P_COS_HALF]
+    if st[12][I_DEPOSIT] == TO_WEDGE_FRONT:
+        if not link_is_current(st, node) and not search_link(st, node):
+            return m  # no link left: the node is stagnant, the caller passes m on
+        lmax = min(lmax, nf[node, DIST] + dg)
     ny, nx = flags.shape
     ci = int(np.floor(x / dg))
     cj = int(np.floor(y / dg))
