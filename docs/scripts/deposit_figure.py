@@ -1,10 +1,11 @@
-"""docs/img/validation-deposit.png: where the swept beads go, three readings.
+"""docs/img/validation-deposit.png: where the swept beads go, four readings.
 
     python docs/scripts/deposit_figure.py
 
 Rows: beads to the link; to the wedge; to the wedge with the stretched front
-passed to the sides (the defaults). phi = 0.1, 0.3, 0.5 with the first seed
-of a sweep.
+passed to the sides (the defaults); the same with each wedge filled only as
+deep as the node's front (``numerics.deposit = "wedge_front"``). phi = 0.1,
+0.3, 0.5 with the first seed of a sweep.
 """
 
 import matplotlib
@@ -21,9 +22,10 @@ READINGS = (
     ("link", {"numerics.deposit": "link", "numerics.front_stretch": False}),
     ("wedge", {"numerics.deposit": "wedge", "numerics.front_stretch": False}),
     ("wedge + front stretch", {}),
+    ("wedge_front + stretch", {"numerics.deposit": "wedge_front"}),
 )
 
-fig, axes = plt.subplots(3, 3, figsize=(12, 12.6))
+fig, axes = plt.subplots(len(READINGS), 3, figsize=(12, 4.2 * len(READINGS)))
 for row, (label, overrides) in enumerate(READINGS):
     for col, phi in enumerate((0.1, 0.3, 0.5)):
         sim = Simulation(Config.build(phi=phi, seed=run_seed(0, 0), **overrides))
