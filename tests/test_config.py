@@ -36,6 +36,11 @@ def test_max_thickness_is_lambda(phi):
     assert Config.build(phi=phi, **{"numerics.max_thickness_mm": 2.5}).max_thickness == 2.5
     assert Config.build(phi=phi, **{"model.a_mm2": 1.0}).max_thickness == pytest.approx(
         2.0 * theory.chi(phi), rel=1e-15)
+    scaled = Config.build(phi=phi, **{"numerics.max_thickness_factor": 1.25})
+    assert scaled.max_thickness == pytest.approx(1.25 * theory.characteristic_length(phi),
+                                                 rel=1e-15)
+    both = {"numerics.max_thickness_factor": 1.25, "numerics.max_thickness_mm": 2.5}
+    assert Config.build(phi=phi, **both).max_thickness == 2.5  # an explicit length wins
 
 
 def test_explicit_derived_lengths():

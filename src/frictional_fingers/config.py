@@ -73,6 +73,9 @@ class Numerics(_Section):
     curvature_neighbours: int = Field(4, ge=2, le=10, description="spline neighbours per side")
     sector_deg: float = Field(90.0, gt=0, le=360, description="opening of the link sector, deg")
     max_thickness_mm: float | None = Field(None, gt=0, description="link range L_max (Lambda)")
+    max_thickness_factor: float = Field(
+        1.0, gt=0, le=10, description="L_max in units of Lambda(phi) when max_thickness_mm is unset"
+    )
     thickness_noise: float = Field(
         1.0, ge=0, description="amplitude of the L noise, in grid spacings"
     )
@@ -188,8 +191,8 @@ class Config(_Section):
 
     @property
     def max_thickness(self) -> float:
-        """L_max, mm: the configured value or Lambda(phi)."""
-        return self.numerics.max_thickness_mm or float(
+        """L_max, mm: the configured value or max_thickness_factor * Lambda(phi)."""
+        return self.numerics.max_thickness_mm or self.numerics.max_thickness_factor * float(
             theory.characteristic_length(self.phi, self.model.a_mm2)
         )
 
