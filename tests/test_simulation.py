@@ -433,35 +433,42 @@ def test_wedge_deposit_fills_the_strip_ahead_nearest_first():
     assert added == pytest.approx(mass, rel=1e-12)
 
 
+def deposit_ahead_of_a_deep_strip(deposit, depth=1.6, mass=0.5):
+    """Compact the strip ahead of one node of a straight front (line, no
+    noise, front 0.81 mm thick) out to ``depth`` mm, leave the strips beside
+    it alone, and give the node ``mass`` beads through its wedge. Returns
+    (mass not placed, gain per cell, the strip's cells beyond ``depth``, the
+    node's link distance + one cell, mm)."""
+    sim = make(0.3, seed=2, **{"domain.geometry": "line", "noise.amplitude": 0.0,
+                               "numerics.thickness_noise": 0.0, "numerics.deposit": deposit})
+    st = sim._st
+    nf, conc, air, flags = st[IX["nf"]], st[IX["conc"]], st[IX["air"]], st[IX["flags"]]
+    dg = st[IX["prm"]][stepper.P_GRID]
+    node = sim.node_ids[len(sim.node_ids) // 2]
+    strip = wedge_cells_by_brute_force(st, node)
+    d = np.hypot((strip % conc.shape[1] + 0.5) * dg - nf[node, X],
+                 (strip // conc.shape[1] + 0.5) * dg - nf[node, Y])
+    conc.flat[strip[d <= depth]] = 1.0
+    flags.flat[strip[d <= depth]] |= COMPACT
+    before = conc.copy()
+    rest = stepper._deposit_in_wedge(st, node, mass)
+    return rest, (conc - before) * (1.0 - air), strip[d > depth], nf[node, stepper.DIST] + dg
+
+
+def test_wedge_fills_its_strip_deeper_than_the_front():
+    rest, gained, beyond, _ = deposit_ahead_of_a_deep_strip("wedge")
+    assert rest == 0.0
+    assert gained.ravel()[beyond].sum() == pytest.approx(0.5, rel=1e-12)
+
+
 def test_wedge_front_fills_only_as_deep_as_the_front():
-    """``wedge_front``: a node's wedge takes beads only out to its front
-    thickness (link distance) plus one cell. On a straight front whose strip
-    ahead of one node is compact 1.6 mm deep while the strips beside it are
-    not, the node's link is beside its strip (L + one cell < 1.6 mm), so its
-    beads stay out of its own strip and go back to the caller for the link;
-    the plain wedge fills the strip deeper."""
-    kw = {"domain.geometry": "line", "noise.amplitude": 0.0, "numerics.thickness_noise": 0.0}
-    depth = 1.6  # mm of compact strip (the front beside it is 0.81 mm thick)
-    for deposit in ("wedge", "wedge_front"):
-        sim = make(0.3, seed=2, **{**kw, "numerics.deposit": deposit})
-        st = sim._st
-        nf, conc, air, flags = st[IX["nf"]], st[IX["conc"]], st[IX["air"]], st[IX["flags"]]
-        dg = st[IX["prm"]][stepper.P_GRID]
-        node = sim.node_ids[len(sim.node_ids) // 2]
-        strip = wedge_cells_by_brute_force(st, node)
-        d = np.hypot((strip % conc.shape[1] + 0.5) * dg - nf[node, X],
-                     (strip // conc.shape[1] + 0.5) * dg - nf[node, Y])
-        conc.flat[strip[d <= depth]] = 1.0
-        flags.flat[strip[d <= depth]] |= COMPACT
-        before = conc.copy()
-        rest = stepper._deposit_in_wedge(st, node, 0.5)
-        gained = (conc - before) * (1.0 - air)
-        if deposit == "wedge":
-            assert rest == 0.0 and gained.sum() == pytest.approx(0.5, rel=1e-12)
-            assert gained.ravel()[strip[d > depth]].sum() == pytest.approx(0.5, rel=1e-12)
-        else:
-            assert nf[node, stepper.DIST] + dg < depth  # the link is beside the strip
-            assert rest == 0.5 and not gained.any()
+    """``wedge_front`` takes beads into a wedge only out to the node's link
+    distance plus one cell. Here the link is beside the 1.6 mm strip, closer
+    than that, so nothing goes into the strip and all comes back to the
+    caller (which gives it to the link)."""
+    rest, gained, _, reach = deposit_ahead_of_a_deep_strip("wedge_front")
+    assert reach < 1.6
+    assert rest == 0.5 and not gained.any()
 
 
 def test_stretched_front_goes_to_the_sides():

@@ -25,8 +25,8 @@ def main():
     groups = defaultdict(list)
     with open(args.sweep / "results.csv") as f:
         for row in csv.DictReader(f):
-            snaps = list(open_run(args.sweep / row["run"] / "run.h5").snapshots())
-            reach = float(snaps[-1].chain_xy[:, 1].max())
+            last = open_run(args.sweep / row["run"] / "run.h5").snapshot(-1)
+            reach = float(last.chain_xy[:, 1].max())
             groups[float(row["phi"])].append((row["stop_reason"], float(row["lambda_mm"]), reach))
     for phi, runs in sorted(groups.items()):
         into = sum(r[2] > args.into for r in runs)
