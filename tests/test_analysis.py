@@ -6,6 +6,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from frictional_fingers.analysis import (
+    finger_tips,
     polygon_area,
     polygon_perimeter,
     self_crossings,
@@ -99,3 +100,63 @@ def test_star_polygons_do_not_cross(xy, reverse):
         xy = xy[::-1].copy()
     assert self_crossings(xy) == 0
     assert (polygon_area(xy) > 0) != reverse  # counter-clockwise is positive
+
+
+# --------------------------------------------------------------------------
+# finger tips
+
+def star(arms: int, half_width: float, length: float, n: int) -> np.ndarray:
+    """Counter-clockwise outline of ``arms`` straight fingers of the given
+    half-width with round caps, their centre lines ``length`` long from the
+    origin; ``n`` points per side and per cap. Two arms make a stadium."""
+    d0 = half_width / np.tan(np.pi / arms) if arms > 2 else 0.0
+    cap = np.linspace(-np.pi / 2, np.pi / 2, n)
+    arm = np.vstack([
+        np.column_stack([np.linspace(d0, length, n), np.full(n, -half_width)]),
+        np.column_stack([length + half_width * np.cos(cap), half_width * np.sin(cap)]),
+        np.column_stack([np.linspace(length, d0, n), np.full(n, half_width)]),
+    ])
+    turns = [2 * np.pi * k / arms for k in range(arms)]
+    return np.vstack([arm @ np.array([[np.cos(t), np.sin(t)], [-np.sin(t), np.cos(t)]])
+                      for t in turns])
+
+
+@pytest.mark.parametrize("arms", [2, 3, 4, 5, 8])
+@pytest.mark.parametrize("length", [3.0, 5.0, 10.0])
+@pytest.mark.parametrize("points", [20, 200])
+def test_a_star_of_fingers_has_one_tip_per_arm(arms, length, points):
+    xy = star(arms, 3.0, length * 3.0, points)
+    assert finger_tips(xy, True, 3.0) == arms
+
+
+@pytest.mark.parametrize("arms", [2, 3, 4, 5])
+def test_the_liquid_side_of_a_star_has_no_tips(arms):
+    # clockwise: the air is outside, the arms are liquid fingers
+    assert finger_tips(star(arms, 3.0, 15.0, 100)[::-1], True, 3.0) == 0
+
+
+@pytest.mark.parametrize("radius, tips", [(2.0, 1), (4.4, 1), (4.6, 0), (30.0, 0)])
+def test_a_disc_is_one_tip_only_below_one_and_a_half_scales(radius, tips):
+    # pi * scale of arc turns pi * scale / radius: above 120 degrees iff radius < 1.5 scale
+    t = np.linspace(0, 2 * np.pi, 3000, endpoint=False)
+    circle = np.column_stack([radius * np.cos(t), radius * np.sin(t)])
+    assert finger_tips(circle, True, 3.0) == tips
+
+
+def test_an_open_front_with_one_finger():
+    # a flat front along y = 0 (air below, the chain runs in -x) with one
+    # finger of half-width 3 and length 12 rising from it
+    right = np.column_stack([np.linspace(50.0, 3.0, 100), np.zeros(100)])
+    up = np.column_stack([np.full(50, 3.0), np.linspace(0.0, 12.0, 50)])
+    cap = np.linspace(0.0, np.pi, 60)
+    top = np.column_stack([3.0 * np.cos(cap), 12.0 + 3.0 * np.sin(cap)])
+    down = np.column_stack([np.full(50, -3.0), np.linspace(12.0, 0.0, 50)])
+    left = np.column_stack([np.linspace(-3.0, -50.0, 100), np.zeros(100)])
+    front = np.vstack([right, up, top, down, left])
+    assert finger_tips(front, False, 3.0) == 1
+    assert finger_tips(right, False, 3.0) == 0
+
+
+def test_finger_tips_needs_a_positive_scale():
+    with pytest.raises(ValueError, match="scale_mm"):
+        finger_tips(star(3, 3.0, 15.0, 20), True, 0.0)

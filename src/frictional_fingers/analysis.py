@@ -126,3 +126,62 @@ def lambda_by_phi(rows: list[dict]) -> list[dict[str, float]]:
         out.append({"phi": phi, "n": len(values), "lambda_mm": float(values.mean()),
                     "lambda_std_mm": float(values.std(ddof=1)) if len(values) > 1 else 0.0})
     return out
+
+
+def _resample(xy: np.ndarray, closed: bool, spacing: float) -> np.ndarray:
+    """Points every ``spacing`` mm of arc length along the polyline xy[N, 2]."""
+    pts = np.vstack([xy, xy[:1]]) if closed else xy
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    n = max(int(s[-1] / spacing), 3)
+    t = np.linspace(0.0, s[-1], n, endpoint=not closed)
+    return np.column_stack([np.interp(t, s, pts[:, 0]), np.interp(t, s, pts[:, 1])])
+
+
+def finger_tips(xy, closed: bool, scale_mm: float, min_turn_deg: float = 120.0) -> int:
+    """Number of finger tips of a chain (air on its left), at the length scale
+    ``scale_mm`` (a finger's half-width, Lambda).
+
+    A tip is a stretch of chain along which every arc of length pi * scale
+    centred on it turns left by more than ``min_turn_deg`` (a finger's cap
+    turns by 180 degrees over that length; a straight side, a bump or a
+    disc of radius > 1.5 * scale at 120 degrees, by less). A closed chain that
+    turns that much everywhere (a small disc) counts as one tip.
+    """
+    xy = np.asarray(xy, dtype=float)
+    if scale_mm <= 0:
+        raise ValueError(f"scale_mm must be > 0, got {scale_mm}")
+    h = scale_mm / 8.0
+    pts = _resample(xy, closed, h)
+    seg = np.diff(np.vstack([pts, pts[:1]]) if closed else pts, axis=0)
+    heading = np.arctan2(seg[:, 1], seg[:, 0])
+    turn = np.diff(np.concatenate([heading, heading[:1]]) if closed else heading)
+    turn = (turn + np.pi) % (2.0 * np.pi) - np.pi        # turn at each interior point
+    w = max(int(round(np.pi * scale_mm / h)), 1)          # vertices within the arc
+    if closed:
+        if w >= len(turn):
+            return int(turn.sum() > np.radians(min_turn_deg))
+        window = np.convolve(np.concatenate([turn, turn[:w - 1]]), np.ones(w), "valid")
+    else:
+        if w > len(turn):
+            return 0
+        window = np.convolve(turn, np.ones(w), "valid")
+    tip = window > np.radians(min_turn_deg)
+    if closed and tip.all():
+        return 1
+    return _count_runs(tip, closed, min_gap=8)         # gaps shorter than scale are joined
+
+
+def _count_runs(mask: np.ndarray, closed: bool, min_gap: int) -> int:
+    """Runs of True in ``mask`` (cyclic if ``closed``), joining runs that are
+    separated by fewer than ``min_gap`` False entries."""
+    if not mask.any():
+        return 0
+    if closed:
+        mask = np.roll(mask, -int(np.argmin(mask)))    # start inside a gap
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    gaps = starts[1:] - ends[:-1]
+    runs = 1 + int(np.count_nonzero(gaps >= min_gap))
+    if closed and runs > 1 and len(mask) - ends[-1] + starts[0] < min_gap:
+        runs -= 1                                       # the first and last run meet
+    return runs

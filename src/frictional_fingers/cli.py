@@ -160,6 +160,7 @@ def _format_summary(s: dict[str, Any], out: Path) -> str:
         f"{s['nodes']} nodes ({s['stagnant_nodes']} stagnant)",
         f"Lambda     {s['lambda_mm']:.3f} mm  (theory {s['lambda_theory_mm']:.3f} mm, "
         f"ratio {s['lambda_mm'] / s['lambda_theory_mm']:.2f})",
+        f"tips       {s['finger_tips']} finger tips at the scale of the theory's Lambda",
         f"mass       drift {s['mass_relative_drift']:.1e}, in air {s['mass_in_air']:.3f} mm2",
     ])
 
@@ -234,7 +235,8 @@ def _do_sweep(grid, seeds, seed, options, config_file, workers, scheduler, out, 
 
     def report(row, done, total):
         if not quiet:
-            extra = (f"Lambda {float(row['lambda_mm']):.2f} mm, {row['stop_reason']}"
+            extra = (f"Lambda {float(row['lambda_mm']):.2f} mm, {row['finger_tips']} tips, "
+                     f"{row['stop_reason']}"
                      if row["status"] == "done" else row["error"])
             click.echo(f"  [{done}/{total}] {row['run']}: {row['status']}  {extra}")
 

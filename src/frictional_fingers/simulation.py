@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__, chain, stepper, theory
-from .analysis import polygon_area, polygon_perimeter, self_crossings
+from .analysis import finger_tips, polygon_area, polygon_perimeter, self_crossings
 from .chain import KEY, MOBILE, NEXT, PREV, STATE, X, Y
 from .config import Config
 from .field import (
@@ -382,6 +382,7 @@ class Simulation:
         perimeter = polygon_perimeter(xy, closed=self.closed)
         mass = self.mass_mm2
         cnt = self._st[4]
+        lambda_theory = float(theory.characteristic_length(cfg.phi, cfg.model.a_mm2))
         return {
             "name": cfg.run_name,
             "phi": cfg.phi,
@@ -395,7 +396,8 @@ class Simulation:
             "air_area_mm2": area,
             "perimeter_mm": perimeter,
             "lambda_mm": area / perimeter,
-            "lambda_theory_mm": float(theory.characteristic_length(cfg.phi, cfg.model.a_mm2)),
+            "lambda_theory_mm": lambda_theory,
+            "finger_tips": finger_tips(xy, self.closed, lambda_theory),
             "time_s": self.time_s,
             "mass_initial": self.mass_initial,
             "mass_final": mass,
