@@ -208,3 +208,20 @@ def test_lambda_by_phi_and_fig11(tmp_path, capsys):
     x = chi(np.array([0.2, 0.4]))
     y = np.array([0.72, 0.40])
     assert fit["slope_cm"] == pytest.approx(float(x @ y / (x @ x)), rel=1e-9)
+
+
+def test_reproduce_passes_its_settings_to_every_run(tmp_path, capsys):
+    from frictional_fingers.cli import main
+
+    out = tmp_path / "r"
+    main(["reproduce", "--seeds", "1", "--set", "domain.width_mm=20",
+          "--set", "domain.height_mm=20", "--set", "numerics.node_spacing_mm=0.3",
+          "--out", str(out)])
+    rows = read_results(out)
+    assert sorted(float(r["phi"]) for r in rows) == [0.1, 0.2, 0.3, 0.4, 0.5]
+    assert all(r["status"] == "done" and float(r["width_mm"]) == 20 for r in rows)
+    for r in rows:
+        config = Config.from_toml((out / r["run"] / "config.toml").read_text())
+        assert config.numerics.node_spacing_mm == 0.3
+    assert (out / "fig11.png").stat().st_size > 5000 and (out / "fig9.png").stat().st_size > 5000
+    assert "Fig. 11: fitted slope" in capsys.readouterr().out

@@ -369,12 +369,16 @@ def _fig9(sweep_dir: Path | None, out: Path | None, columns: int) -> Path:
 @click.option("--out", type=click.Path(path_type=Path), default=Path("runs/reproduce"),
               show_default=True)
 @click.option("--seeds", type=int, default=3, show_default=True)
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+              help="a config key for every run, e.g. --set numerics.node_spacing_mm=0.2 "
+                   "(repeatable)")
 @click.option("--workers", type=int, help="local worker processes [one per core]")
 @click.option("--scheduler", help="address of a running Dask scheduler")
-def reproduce(out: Path, seeds: int, workers: int | None, scheduler: str | None) -> None:
+def reproduce(out: Path, seeds: int, sets: tuple[str, ...], workers: int | None,
+              scheduler: str | None) -> None:
     """The paper's Fig. 11 and Fig. 9: phi = 0.1 ... 0.5 x seeds on 100 x 100 mm."""
     grid = {"phi": [0.1, 0.2, 0.3, 0.4, 0.5]}
-    _do_sweep(grid, seeds, 0, {}, None, workers, scheduler, out, False)
+    _do_sweep(grid, seeds, 0, _parse_sets(sets), None, workers, scheduler, out, False)
     fit = _fig11(out, out / "fig11.png")
     click.echo(f"Fig. 11: fitted slope {fit['slope_cm']:.4f} ± {fit['slope_stderr_cm']:.4f} cm "
                f"(paper 0.38 cm, theory {fit['theory_slope_cm']:.4f} cm) -> {out / 'fig11.png'}")
