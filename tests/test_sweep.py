@@ -225,3 +225,41 @@ def test_reproduce_passes_its_settings_to_every_run(tmp_path, capsys):
         assert config.numerics.node_spacing_mm == 0.3
     assert (out / "fig11.png").stat().st_size > 5000 and (out / "fig9.png").stat().st_size > 5000
     assert "Fig. 11: fitted slope" in capsys.readouterr().out
+
+
+def _row(phi, lam, setting, status="done", stop="edge", tips=3):
+    return {"phi": str(phi), "lambda_mm": str(lam), "lambda_theory_mm": "5.0",
+            "finger_tips": str(tips), "steps_per_s": "1000", "stop_reason": stop,
+            "status": status, "overrides": json.dumps({**setting, "phi": phi})}
+
+
+def test_sweep_table_groups_by_setting_and_phi():
+    from frictional_fingers.analysis import sweep_table
+
+    rows = [_row(0.3, 5.0, {"noise.amplitude": 0.1}), _row(0.3, 6.0, {"noise.amplitude": 0.1},
+                                                           stop="all_stagnant", tips=5),
+            _row(0.3, 9.9, {"noise.amplitude": 0.1}, status="failed"),
+            _row(0.5, 3.0, {})]
+    first, second = sweep_table(rows)
+    assert first["setting"] == "noise.amplitude=0.1" and first["phi"] == 0.3
+    assert first["n"] == 2 and first["failed"] == 1
+    assert first["lambda_mm"] == pytest.approx(5.5)
+    assert first["lambda_std_mm"] == pytest.approx(np.std([5.0, 6.0], ddof=1))
+    assert first["lambda_ratio"] == pytest.approx(1.1) and first["finger_tips"] == 4.0
+    assert first["stops"] == {"edge": 1, "all_stagnant": 1}
+    assert second["setting"] == "defaults" and second["n"] == 1 and second["lambda_std_mm"] == 0
+
+
+def test_table_cli(tmp_path, capsys):
+    from frictional_fingers.cli import main
+    from frictional_fingers.sweep import write_results
+
+    write_results(tmp_path, [{**_row(0.3, 5.0, {}), "run": "a"},
+                             {**_row(0.3, 5.0, {}, status="failed"), "run": "b"}])
+    main(["table", str(tmp_path)])
+    out = capsys.readouterr().out.splitlines()
+    assert out[1].split()[:6] == ["defaults", "0.3", "1", "5.00", "±", "0.00"]
+    assert out[1].endswith("edge 1, failed 1")
+    with pytest.raises(SystemExit) as stop:
+        main(["table", str(tmp_path / "missing")])
+    assert stop.value.code == 2

@@ -185,3 +185,38 @@ def _count_runs(mask: np.ndarray, closed: bool, min_gap: int) -> int:
     if closed and runs > 1 and len(mask) - ends[-1] + starts[0] < min_gap:
         runs -= 1                                       # the first and last run meet
     return runs
+
+
+def sweep_table(rows: list[dict]) -> list[dict]:
+    """Sweep rows grouped by their settings (the swept keys other than phi) and
+    phi: run count, Lambda mean and standard deviation (mm), Lambda over the
+    theory, mean finger tips, mean steps per second and how the runs stopped.
+    Rows whose status is not 'done' are counted in ``failed`` only."""
+    import json
+
+    groups: dict[tuple[str, float], list[dict]] = {}
+    for row in rows:
+        setting = json.loads(row.get("overrides") or "{}")
+        setting.pop("phi", None)
+        label = " ".join(f"{k}={v}" for k, v in sorted(setting.items())) or "defaults"
+        groups.setdefault((label, float(row["phi"])), []).append(row)
+    table = []
+    for (label, phi), members in groups.items():
+        done = [r for r in members if r.get("status", "done") == "done"]
+        lam = np.array([float(r["lambda_mm"]) for r in done])
+        tips = [float(r["finger_tips"]) for r in done if r.get("finger_tips") not in (None, "")]
+        stops: dict[str, int] = {}
+        for r in done:
+            stops[r["stop_reason"]] = stops.get(r["stop_reason"], 0) + 1
+        entry = {"setting": label, "phi": phi, "n": len(done),
+                 "failed": len(members) - len(done), "stops": stops}
+        if len(done):
+            theory = float(done[0]["lambda_theory_mm"])
+            entry.update({
+                "lambda_mm": float(lam.mean()),
+                "lambda_std_mm": float(lam.std(ddof=1)) if len(lam) > 1 else 0.0,
+                "lambda_ratio": float(lam.mean()) / theory,
+                "finger_tips": float(np.mean(tips)) if tips else float("nan"),
+                "steps_per_s": float(np.mean([float(r["steps_per_s"]) for r in done]))})
+        table.append(entry)
+    return table

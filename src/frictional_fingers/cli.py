@@ -275,6 +275,38 @@ def sweep(phi, seeds, seed, width, height, max_steps, geometry, preset, config_f
         sys.exit(1)
 
 
+@cli.command()
+@click.argument("sweep_dir", type=click.Path(path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="print JSON")
+def table(sweep_dir: Path, as_json: bool) -> None:
+    """A sweep's results by setting and phi: Lambda, Lambda / theory, tips, stops."""
+    from .analysis import sweep_table
+    from .sweep import read_results
+
+    try:
+        rows = read_results(sweep_dir)
+    except OSError as err:
+        raise UserError(f"{sweep_dir}: no sweep results ({err.strerror})") from None
+    entries = sweep_table(rows)
+    if as_json:
+        click.echo(json.dumps(entries, indent=2))
+        return
+    width = max([len("setting")] + [len(e["setting"]) for e in entries])
+    click.echo(f"{'setting':<{width}}  {'phi':>5} {'n':>3}  {'Lambda mm':>12} {'/theory':>7} "
+               f"{'tips':>5} {'steps/s':>8}  stops")
+    for e in entries:
+        stops = ", ".join(f"{k} {v}" for k, v in sorted(e["stops"].items()))
+        if e["failed"]:
+            stops += f", failed {e['failed']}"
+        if not e["n"]:
+            click.echo(f"{e['setting']:<{width}}  {e['phi']:5.3g} {0:3d}  {stops}")
+            continue
+        lam = f"{e['lambda_mm']:.2f} ± {e['lambda_std_mm']:.2f}"
+        click.echo(f"{e['setting']:<{width}}  {e['phi']:5.3g} {e['n']:3d}  {lam:>12} "
+                   f"{e['lambda_ratio']:7.2f} {e['finger_tips']:5.1f} {e['steps_per_s']:8.0f}  "
+                   f"{stops}")
+
+
 @cli.group()
 def figure() -> None:
     """The paper's figures: fig11 (Lambda against chi) and fig9 (patterns in time)."""
