@@ -4,7 +4,8 @@ A reduced Fig. 11: phi = 0.1 ... 0.5 x 3 seeds on 100 x 100 mm with the
 defaults (about 15 s). Each phi's mean Lambda must lie within 20 % of the
 theory 2 sqrt(A) chi(phi), the band the issue sets, and the slope of Lambda
 against chi fitted through the origin within 10 % of the paper's 0.38 cm.
-The convergence check (halving the node spacing) is slow: ``pytest -m slow``.
+The checks at half the node spacing (the convergence check, and the same
+band and the phi = 0.5 breakout there) are slow: ``pytest -m slow``.
 """
 
 import numpy as np
@@ -44,9 +45,36 @@ def test_fitted_slope_within_10_percent_of_paper(fig11):
     assert abs(slope / paper - 1) < 0.10, slope
 
 
+FINE = {"numerics.node_spacing_mm": 0.2}  # delta halved; grid, move and L noise scale with it
+
+
+@pytest.fixture(scope="module")
+def fine():
+    """The reduced Fig. 11 at half the paper's node spacing (about 35 s)."""
+    return {phi: [simulate(Config.build(phi=phi, seed=run_seed(0, k), **FINE)).summary
+                  for k in range(SEEDS)] for phi in PHIS}
+
+
 @pytest.mark.slow
-def test_halving_the_spacing_changes_lambda_by_less_than_10_percent():
+def test_halving_the_spacing_changes_lambda_by_less_than_10_percent(fig11, fine):
     """Node spacing 0.4 -> 0.2 mm (grid and move scale with it) at phi = 0.3."""
-    coarse = mean_lambda(0.3)
-    fine = mean_lambda(0.3, **{"numerics.node_spacing_mm": 0.2})
-    assert abs(fine / coarse - 1) < 0.10, (coarse, fine)
+    coarse = fig11[0.3]
+    halved = float(np.mean([s["lambda_mm"] for s in fine[0.3]]))
+    assert abs(halved / coarse - 1) < 0.10, (coarse, halved)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("phi", PHIS)
+def test_at_half_the_spacing_lambda_stays_within_20_percent(fine, phi):
+    ratio = np.mean([s["lambda_mm"] for s in fine[phi]]) / characteristic_length(phi)
+    assert abs(ratio - 1) < 0.20, ratio
+
+
+@pytest.mark.slow
+def test_at_half_the_spacing_every_phi_05_disc_grows_branched_fingers(fine):
+    """At 0.4 mm two of these three seeds stop as a disc whose front reached
+    L_max (finger tips 3, 4, 1). With the move's width halved against the tip
+    (docs/validation.md section 5) all three reach the edge with at least four
+    tips (measured 5, 5, 8)."""
+    assert [s["stop_reason"] for s in fine[0.5]] == ["edge"] * SEEDS
+    assert min(s["finger_tips"] for s in fine[0.5]) >= 4, [s["finger_tips"] for s in fine[0.5]]
