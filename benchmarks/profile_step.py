@@ -145,9 +145,12 @@ def source_hash() -> str:
 # the realistic state
 
 
+SPACING_MM = 0.4  # numerics.node_spacing_mm of the profiled run (--spacing)
+
+
 def prepare(steps: int) -> Simulation:
     Simulation(Config.build(**{"limits.max_steps": 200})).run()  # compile / load cache
-    sim = Simulation(Config.build())
+    sim = Simulation(Config.build(**{"numerics.node_spacing_mm": SPACING_MM}))
     sim.step(steps)
     return sim
 
@@ -697,7 +700,8 @@ def _child_nrt(steps: int) -> dict:
 
 def nrt_allocations(steps: int) -> dict:
     env = dict(os.environ, NUMBA_NRT_STATS="1")
-    proc = subprocess.run([sys.executable, __file__, "--child-nrt", "--steps", str(steps)],
+    proc = subprocess.run([sys.executable, __file__, "--child-nrt", "--steps", str(steps),
+                           "--spacing", str(SPACING_MM)],
                           env=env, capture_output=True, text=True, timeout=600)
     if proc.returncode != 0:
         return {"error": (proc.stderr.strip().splitlines() or ["failed"])[-1]}
@@ -1087,8 +1091,12 @@ def main(argv=None) -> int:
     ap.add_argument("--chain", type=int, metavar="N",
                     help="instead: per-statement times on a chain of ~N nodes (the "
                     "run_benchmarks.py chain-length set-up), in place, after --steps steps")
+    ap.add_argument("--spacing", type=float, default=0.4, metavar="MM",
+                    help="node spacing delta of the profiled run (grid and move scale with it)")
     ap.add_argument("--child-nrt", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    global SPACING_MM
+    SPACING_MM = args.spacing
     if args.child_nrt:
         print(json.dumps(_child_nrt(args.steps)))
         return 0
