@@ -485,7 +485,7 @@ def test_stretched_front_goes_to_the_sides():
     before, after = ids[mid - 2], ids[mid + 2]
     masses = np.ones(3)
     old = conc * (1.0 - air)
-    stepper._shed_stretched_front(st, masses, 3, before, after, 0.6, 1.0)
+    stepper._shed_stretched_front(st, ids[mid - 1:mid + 2], masses, 3, before, after, 0.6, 1.0)
     np.testing.assert_allclose(masses, 0.8, rtol=1e-14)
     gained = conc * (1.0 - air) - old
     assert gained.min() >= 0.0
@@ -495,6 +495,32 @@ def test_stretched_front_goes_to_the_sides():
         near = (cx >= lo - 0.2 - dg) & (cx <= hi + 0.2 + dg)
         assert gained[:, near].sum() == pytest.approx(0.3, rel=1e-12)
     assert gained.sum() == pytest.approx(0.6, rel=1e-12)
+
+
+def test_stretched_front_at_a_wall_goes_to_the_mirror_image_too():
+    """A moved stretch that ends on a wall sheds, on its wall side, to the
+    mirror images of the nodes within ``reach`` beyond the wall, whose
+    shares come back to the nodes they mirror (by the symmetry of the mirror
+    move). Straight line front, spacing 0.4 mm, reach 1 mm, the first three
+    nodes moved (ids[0] on the wall at x = 30 mm): ids[1] and ids[2] on the
+    wall side, ids[3..5] on the other, 0.12 each."""
+    sim = make(0.3, seed=2, **{"domain.geometry": "line", "noise.amplitude": 0.0,
+                               "numerics.thickness_noise": 0.0})
+    st = sim._st
+    nf, conc, air = st[IX["nf"]], st[IX["conc"]], st[IX["air"]]
+    dg = st[IX["prm"]][stepper.P_GRID]
+    ids = sim.node_ids
+    assert nf[ids[0], X] == 30.0 and nf[ids[1], X] == pytest.approx(29.6)
+    masses = np.ones(3)
+    old = conc * (1.0 - air)
+    stepper._shed_stretched_front(st, ids[:3], masses, 3, -1, ids[3], 0.6, 1.0)
+    np.testing.assert_allclose(masses, 0.8, rtol=1e-14)
+    gained = (conc * (1.0 - air) - old).sum(axis=0)
+    cx = (np.arange(conc.shape[1]) + 0.5) * dg
+    wall_side = cx > 0.5 * (nf[ids[2], X] + nf[ids[3], X])
+    assert gained[wall_side].sum() == pytest.approx(0.24, rel=1e-12)
+    beyond = cx < 0.5 * (nf[ids[5], X] + nf[ids[6], X])
+    assert gained[~wall_side & ~beyond].sum() == pytest.approx(0.36, rel=1e-12)
 
 
 def tip_over_side_thickness(**overrides):

@@ -565,16 +565,18 @@ def _deposit_in_wedge(st, node, m):
 
 
 @kernel
-def _shed_stretched_front(st, masses, n, before, after, stretched, reach):
+def _shed_stretched_front(st, ids, masses, n, before, after, stretched, reach):
     """Move the beads of a front stretched along the interface to its sides.
 
     A move that lengthens the interface by dl stretches the front ahead of
     it (mean thickness L) as the paper's Eq. 10 does at a finger tip: the
     front area L dl (``stretched``, cell-area units) leaves the moved stretch
-    for the nodes within ``reach`` (mm of chain, at least one node) on
-    either side. Taken from the new nodes' beads in proportion (at most 90 %
-    of them) and given in equal parts to those nodes' fronts; no cell is
-    emptied, so the flags stay monotone.
+    ids[:n] for the nodes within ``reach`` (mm of chain, at least one node)
+    on either side. Taken from the new nodes' beads in proportion (at most
+    90 % of them) and given in equal parts to those nodes' fronts; no cell is
+    emptied, so the flags stay monotone. At a wall the chain continues as
+    its mirror image, so a walk that reaches an end node turns back along
+    the chain (the mirror's share comes back to the nodes it mirrors).
     """
     nf, ni, wi, ws = st[0], st[1], st[16], st[15]
     total = 0.0
@@ -586,12 +588,25 @@ def _shed_stretched_front(st, masses, n, before, after, stretched, reach):
     sides = wi[WI_CELLS]  # free once the sweep is applied
     ns = 0
     for side in range(2):
+        step = PREV if side == 0 else NEXT
         p = before if side == 0 else after
+        turned = False
         walked = 0.0
+        if p < 0:  # the moved stretch ends on a wall: continue in its mirror image
+            end = ids[0] if side == 0 else ids[n - 1]
+            step = NEXT if side == 0 else PREV
+            turned = True
+            p = ni[end, step]
+            if p >= 0:
+                walked = np.hypot(nf[p, X] - nf[end, X], nf[p, Y] - nf[end, Y])
         while p >= 0 and (walked < reach or walked == 0.0) and ns < sides.shape[0]:
             sides[ns] = p
             ns += 1
-            q = ni[p, PREV] if side == 0 else ni[p, NEXT]
+            q = ni[p, step]
+            if q < 0 and not turned:  # an end node on a wall: back along the mirror
+                step = NEXT if step == PREV else PREV
+                turned = True
+                q = ni[p, step]
             if q >= 0:
                 walked += np.hypot(nf[q, X] - nf[p, X], nf[q, Y] - nf[p, Y])
             p = q
@@ -1037,7 +1052,7 @@ def step(st):
     for j in range(n):
         update_geometry(st, ids[j])
     if stretch:
-        _shed_stretched_front(st, masses, n, before, after,
+        _shed_stretched_front(st, ids, masses, n, before, after,
                               thick * (new_length - old_length) / (prm[P_GRID] * prm[P_GRID]),
                               thick)
     deposit(st, ids, masses, n)
