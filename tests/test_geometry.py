@@ -62,23 +62,28 @@ def test_nozzle_ends_slide_along_the_inlet_wall():
     assert now[0] > start[0] + 1.0 and now[1] < start[1] - 1.0  # both ends moved outward
 
 
-def test_a_noise_free_half_disc_stays_a_half_disc():
+@pytest.mark.parametrize("phi, least, measured", [(0.2, 0.9, 1.06), (0.43, 0.75, 0.86)])
+def test_a_noise_free_half_disc_stays_a_half_disc(phi, least, measured):
     """With the wall a mirror, a noise-free half-disc at the nozzle grows like
     half of a noise-free disc, which stays round (radius spread 0.1 mm at
-    300 mm^2 of air, docs/validation.md section 9): no move is refused, both
-    ends stay mobile, and the height over the half-width stays above 0.9 up
-    to 150 mm^2 (measured 0.95). When the new end node was put on the chord
-    between the two placed nodes next to the wall, rather than on the target
-    spline, an end could lag behind the curve or not move at all, and this
-    half-disc flattened to 0.85."""
-    sim = make("nozzle", 0.2, width=100.0, height=100.0,
+    300 mm^2 of air, docs/validation.md section 9): no move is refused, and
+    the height over the half-width at 150 mm^2 stays above ``least``
+    (``measured`` now). At phi = 0.2 both ends stay mobile; at 0.43 the
+    front is close to L_max by then (L = 0.32 R, about 3.2 mm against 3.85)
+    and an end, whose sector the wall halves, may stagnate. Two wall effects flattened it before:
+    the new end node put on the chord between the placed nodes next to the
+    wall, not on the target spline (0.85 at phi = 0.2), and the stretched
+    front of a move at the wall passed to the inner side only, thinning the
+    front along the wall (0.27 at phi = 0.43)."""
+    sim = make("nozzle", phi, width=100.0, height=100.0,
                **{"noise.amplitude": 0.0, "numerics.thickness_noise": 0.0})
     sim.step(10**6, until_air_mm2=150.0)
     xy = sim.chain_xy
     assert sim.summary()["rejected_moves"] == 0
-    assert sim.node_state[0] == sim.node_state[-1] == 1
+    if phi == 0.2:
+        assert sim.node_state[0] == sim.node_state[-1] == 1
     half_width = (xy[:, 0].max() - xy[:, 0].min()) / 2
-    assert xy[:, 1].max() / half_width > 0.9
+    assert xy[:, 1].max() / half_width > least, (xy[:, 1].max() / half_width, measured)
 
 
 @pytest.mark.parametrize("geometry", ["nozzle", "line"])
