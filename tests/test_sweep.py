@@ -260,6 +260,8 @@ def test_table_cli(tmp_path, capsys):
     out = capsys.readouterr().out.splitlines()
     assert out[1].split()[:6] == ["defaults", "0.3", "1", "5.00", "±", "0.00"]
     assert out[1].endswith("edge 1, failed 1")
-    with pytest.raises(SystemExit) as stop:
-        main(["table", str(tmp_path / "missing")])
-    assert stop.value.code == 2
+    for bad in (tmp_path / "missing", tmp_path / "other.csv"):
+        (tmp_path / "other.csv").write_text("a,b\n1,2\n")
+        with pytest.raises(SystemExit) as stop:
+            main(["table", str(bad)])
+        assert stop.value.code == 2

@@ -287,7 +287,10 @@ def table(sweep_dir: Path, as_json: bool) -> None:
         rows = read_results(sweep_dir)
     except OSError as err:
         raise UserError(f"{sweep_dir}: no sweep results ({err.strerror})") from None
-    entries = sweep_table(rows)
+    try:
+        entries = sweep_table(rows)
+    except (KeyError, ValueError) as err:
+        raise UserError(f"{sweep_dir}: not the results.csv of a sweep ({err})") from None
     if as_json:
         click.echo(json.dumps(entries, indent=2))
         return
