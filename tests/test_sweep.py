@@ -247,7 +247,7 @@ def test_sweep_table_groups_by_setting_and_phi():
     assert first["lambda_std_mm"] == pytest.approx(np.std([5.0, 6.0], ddof=1))
     assert first["lambda_ratio"] == pytest.approx(1.1) and first["finger_tips"] == 4.0
     assert first["stops"] == {"edge": 1, "all_stagnant": 1}
-    assert second["setting"] == "defaults" and second["n"] == 1 and second["lambda_std_mm"] == 0
+    assert second["setting"] == "base" and second["n"] == 1 and second["lambda_std_mm"] == 0
 
 
 def test_table_cli(tmp_path, capsys):
@@ -258,7 +258,7 @@ def test_table_cli(tmp_path, capsys):
                              {**_row(0.3, 5.0, {}, status="failed"), "run": "b"}])
     main(["table", str(tmp_path)])
     out = capsys.readouterr().out.splitlines()
-    assert out[1].split()[:6] == ["defaults", "0.3", "1", "5.00", "±", "0.00"]
+    assert out[1].split()[:6] == ["base", "0.3", "1", "5.00", "±", "0.00"]
     assert out[1].endswith("edge 1, failed 1")
     for bad in (tmp_path / "missing", tmp_path / "other.csv"):
         (tmp_path / "other.csv").write_text("a,b\n1,2\n")

@@ -188,8 +188,8 @@ def _count_runs(mask: np.ndarray, closed: bool, min_gap: int) -> int:
 
 
 def sweep_table(rows: list[dict]) -> list[dict]:
-    """Sweep rows grouped by their settings (the swept keys other than phi) and
-    phi: run count, Lambda mean and standard deviation (mm), Lambda over the
+    """Sweep rows grouped by their settings (the swept keys other than phi;
+    "base" for runs of the sweep's base config alone) and phi: run count, Lambda mean and standard deviation (mm), Lambda over the
     theory, mean finger tips, mean steps per second and how the runs stopped.
     Rows whose status is not 'done' are counted in ``failed`` only."""
     import json
@@ -198,7 +198,7 @@ def sweep_table(rows: list[dict]) -> list[dict]:
     for row in rows:
         setting = json.loads(row.get("overrides") or "{}")
         setting.pop("phi", None)
-        label = " ".join(f"{k}={v}" for k, v in sorted(setting.items())) or "defaults"
+        label = " ".join(f"{k}={v}" for k, v in sorted(setting.items())) or "base"
         groups.setdefault((label, float(row["phi"])), []).append(row)
     table = []
     for (label, phi), members in groups.items():
