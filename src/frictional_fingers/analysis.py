@@ -189,9 +189,10 @@ def _count_runs(mask: np.ndarray, closed: bool, min_gap: int) -> int:
 
 def sweep_table(rows: list[dict]) -> list[dict]:
     """Sweep rows grouped by their settings (the swept keys other than phi;
-    "base" for runs of the sweep's base config alone) and phi: run count, Lambda mean and standard deviation (mm), Lambda over the
-    theory, mean finger tips, mean steps per second and how the runs stopped.
-    Rows whose status is not 'done' are counted in ``failed`` only."""
+    "base" for runs of the sweep's base config alone) and phi: run count,
+    Lambda mean and standard deviation (mm), Lambda over the theory, mean
+    finger tips, mean steps per second and how the runs stopped. Rows whose
+    status is not 'done' are counted in ``failed`` only."""
     import json
 
     groups: dict[tuple[str, float], list[dict]] = {}
