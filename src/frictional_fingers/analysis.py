@@ -199,7 +199,8 @@ def sweep_table(rows: list[dict]) -> list[dict]:
     for row in rows:
         setting = json.loads(row.get("overrides") or "{}")
         setting.pop("phi", None)
-        label = " ".join(f"{k}={v}" for k, v in sorted(setting.items())) or "base"
+        label = " ".join(f"{k}={v if isinstance(v, str) else json.dumps(v)}"
+                         for k, v in sorted(setting.items())) or "base"
         groups.setdefault((label, float(row["phi"])), []).append(row)
     table = []
     for (label, phi), members in groups.items():
