@@ -410,10 +410,12 @@ def wedge_cells_by_brute_force(st, node):
     return cells[np.argsort(np.round(own.ravel()[cells] / dg, 12), kind="stable")]
 
 
-def test_wedge_deposit_fills_the_strip_ahead_nearest_first():
+@pytest.mark.parametrize("from_link", [False, True])
+def test_wedge_deposit_fills_the_strip_ahead_nearest_first(from_link):
     """A straight front (line geometry, no noise): a node's beads go to the
     free cells straight ahead of it, between the mid-points to its
-    neighbours, nearest first, exactly as much as it was given."""
+    neighbours, nearest first, exactly as much as it was given; the same
+    when the scan starts at the node's link distance (its lower bound)."""
     sim = make(0.3, seed=2, **{"domain.geometry": "line", "noise.amplitude": 0.0,
                                "numerics.thickness_noise": 0.0})
     st = sim._st
@@ -424,7 +426,9 @@ def test_wedge_deposit_fills_the_strip_ahead_nearest_first():
     room = (1.0 - conc.ravel()[expected]) * (1.0 - air.ravel()[expected])
     mass = room[:3].sum() + 0.5 * room[3]  # fills three cells and half a fourth
     before = conc.copy()
-    rest = stepper._deposit_in_wedge(st, node, mass)
+    near = nf[node, stepper.DIST] if from_link else 0.0
+    assert not from_link or near > 0.5
+    rest = stepper._deposit_in_wedge(st, node, mass, near)
     assert rest == 0.0
     changed = np.flatnonzero(conc.ravel() != before.ravel())
     np.testing.assert_array_equal(np.sort(changed), np.sort(expected[:4]))
@@ -451,7 +455,7 @@ def deposit_ahead_of_a_deep_strip(deposit, depth=1.6, mass=0.5):
     conc.flat[strip[d <= depth]] = 1.0
     flags.flat[strip[d <= depth]] |= COMPACT
     before = conc.copy()
-    rest = stepper._deposit_in_wedge(st, node, mass)
+    rest = stepper._deposit_in_wedge(st, node, mass, 0.0)
     return rest, (conc - before) * (1.0 - air), strip[d > depth], nf[node, stepper.DIST] + dg
 
 

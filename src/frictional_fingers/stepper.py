@@ -103,7 +103,8 @@ W_TARGET = 16  # t, px, py, mx, my of the target spline (5 rows) + work (5 rows)
 W_PLACE = 26  # ts, cum, xs, ys of the arc-length table (4 rows)
 W_CLIP = 30  # polygon clipping scratch (4 rows)
 W_LOOPX, W_LOOPY, W_WINDOW = 34, 35, 36  # swept loop and its coverage window
-N_WS, N_WI, WS_WIDTH = 37, 5, 4096
+W_NEAR = 37  # lower bounds of the receivers' free-cell distances (deposit)
+N_WS, N_WI, WS_WIDTH = 38, 5, 4096
 WI_SEG, WI_CELLS, WI_IDS, WI_MOVING, WI_GATHER = 0, 1, 2, 3, 4
 
 
@@ -446,21 +447,22 @@ def pick(st):
 
 
 @kernel
-def deposit(st, nodes, masses, n):
+def deposit(st, nodes, masses, n, near):
     """Put masses[k] (cell-area units) of beads into the front ahead of nodes[k].
 
     With a wedge deposit the beads first fill the node's wedge (see
-    :func:`_deposit_in_wedge`); the rest, or all of it with the link deposit,
-    goes to the node's link, a full link passing the rest to the next one. A
-    node with no link left turns stagnant and its rest goes to the other
-    nodes, then, as a last resort that keeps mass exact, to the nearest free
-    cell anywhere.
+    :func:`_deposit_in_wedge`; near[k] is a lower bound, mm, of the distance
+    of any free cell of the node's sector, 0 if unknown); the rest, or all of
+    it with the link deposit, goes to the node's link, a full link passing
+    the rest to the next one. A node with no link left turns stagnant and its
+    rest goes to the other nodes, then, as a last resort that keeps mass
+    exact, to the nearest free cell anywhere.
     """
     nf, ni, cnt, conc, air, flags, prm = st[0], st[1], st[4], st[6], st[7], st[8], st[11]
     if st[12][I_DEPOSIT] != TO_LINK:
         for k in range(n):
             if ni[nodes[k], STATE] == MOBILE:
-                masses[k] = _deposit_in_wedge(st, nodes[k], masses[k])
+                masses[k] = _deposit_in_wedge(st, nodes[k], masses[k], near[k])
     rest = 0.0
     for sweep in range(2):
         for k in range(n):
@@ -510,10 +512,14 @@ def _wedge_edge(st, node, other, twin):
 
 
 @kernel
-def _deposit_in_wedge(st, node, m):
+def _deposit_in_wedge(st, node, m, near):
     """Put ``m`` (cell-area units) of beads into the free cells of the node's
     wedge within L_max and the link sector, nearest first (by distance from
     the centre of the node's cell, as the stencil is sorted); return the rest.
+    ``near`` (mm) is a lower bound of the distance of every free cell of the
+    sector (the node's link distance, if its normal has not changed since);
+    the scan starts at the first stencil entry that can be that far, which
+    changes nothing but the time a thick front costs.
 
     The wedge is bounded by the lines that leave the points half-way to the
     two neighbours along their mean normals: the part of the front that the
@@ -542,7 +548,17 @@ def _deposit_in_wedge(st, node, m):
     cj = int(np.floor(y / dg))
     slack = np.hypot(x - (ci + 0.5) * dg, y - (cj + 0.5) * dg)
     b = _bin(ux, uy, offstart)
-    for k in range(offstart[b], offstart[b + 1]):
+    # entries nearer than this (centre distance + slack < near) are full or
+    # outside the sector; the margin keeps rounding ties in the scan
+    lo, hi = offstart[b], offstart[b + 1]
+    skip = (near - slack) / dg - 1e-9
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if offdist[mid] < skip:
+            lo = mid + 1
+        else:
+            hi = mid
+    for k in range(lo, offstart[b + 1]):
         if offdist[k] * dg - slack > lmax:
             break
         i = ci + offsets[k, 0]
@@ -562,6 +578,15 @@ def _deposit_in_wedge(st, node, m):
         if m <= 0.0:
             return 0.0
     return m
+
+
+@kernel
+def _among(node, ids, n):
+    """Is ``node`` one of ids[:n]?"""
+    for j in range(n):
+        if ids[j] == node:
+            return True
+    return False
 
 
 @kernel
@@ -615,9 +640,13 @@ def _shed_stretched_front(st, ids, masses, n, before, after, stretched, reach):
     for j in range(n):
         masses[j] -= shed * masses[j] / total
     share = ws[W_DAREA]  # free once the sweep is applied
+    near = ws[W_NEAR]
     for j in range(ns):
         share[j] = shed / ns
-    deposit(st, sides, share, ns)
+        # a receiver outside the moved stretch keeps the normal its link
+        # distance was found with, and cells have only filled since
+        near[j] = 0.0 if _among(sides[j], ids, n) else nf[sides[j], DIST]
+    deposit(st, sides, share, ns, near)
 
 
 @kernel
@@ -1055,7 +1084,10 @@ def step(st):
         _shed_stretched_front(st, ids, masses, n, before, after,
                               thick * (new_length - old_length) / (prm[P_GRID] * prm[P_GRID]),
                               thick)
-    deposit(st, ids, masses, n)
+    near = ws[W_NEAR]
+    for j in range(n):
+        near[j] = 0.0  # new nodes: their links are not searched yet
+    deposit(st, ids, masses, n, near)
     if deficit > 0.0:
         withdraw(st, ids, n, deficit)
     # re-evaluate the new nodes and every node whose spline they touch
@@ -1116,7 +1148,10 @@ def initialize(st, ids, masses):
     n = ids.shape[0]
     for k in range(n):
         update_geometry(st, ids[k])
-    deposit(st, ids, masses, n)
+    near = st[15][W_NEAR]
+    for k in range(n):
+        near[k] = 0.0
+    deposit(st, ids, masses, n, near)
     for k in range(n):
         evaluate_node(st, ids[k], False)
 
