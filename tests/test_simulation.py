@@ -615,3 +615,18 @@ def test_lambda_of_the_initial_disc():
     want = 1.5 * np.cos(np.pi / n)
     assert sim.summary()["lambda_mm"] == pytest.approx(want, rel=1e-12)
     assert sim.lambda_mm == pytest.approx(want, rel=1e-12)
+
+
+def test_a_chain_longer_than_the_scratch_rows_starts_and_runs():
+    """An initial disc of more nodes than a scratch row holds (4096): the
+    initial deposit covers the whole chain at once and must not use the
+    fixed-width scratch. Mass stays exact over the first steps."""
+    cfg = Config.build(phi=0.3, seed=1, **{"domain.width_mm": 290.0, "domain.height_mm": 290.0,
+                                           "domain.initial_radius_mm": 140.0,
+                                           "domain.initial_beads": "removed",
+                                           "numerics.node_spacing_mm": 0.2})
+    sim = Simulation(cfg)
+    assert sim.n_nodes > stepper.WS_WIDTH
+    sim.step(200)
+    assert sim.steps == 200
+    assert abs(sim.mass_mm2 - sim.mass_initial) / sim.mass_initial < MASS_RTOL

@@ -1148,10 +1148,7 @@ def initialize(st, ids, masses):
     n = ids.shape[0]
     for k in range(n):
         update_geometry(st, ids[k])
-    near = st[15][W_NEAR]
-    for k in range(n):
-        near[k] = 0.0
-    deposit(st, ids, masses, n, near)
+    deposit(st, ids, masses, n, np.zeros(n))  # the whole chain: more than the scratch width
     for k in range(n):
         evaluate_node(st, ids[k], False)
 
