@@ -114,6 +114,7 @@ def test_dotted_overrides():
         ({"numerics.sector_deg": 400}, ["numerics.sector_deg = 400", "> 0 and <= 360"]),
         ({"noise.amplitude": 1.0}, ["noise.amplitude = 1.0", ">= 0 and < 1"]),
         ({"numerics.grid_spacing_mm": -0.1}, ["numerics.grid_spacing_mm = -0.1", "> 0"]),
+        ({"numerics.stretch_start_mm": 0}, ["numerics.stretch_start_mm = 0", "> 0"]),
         ({"limits.max_steps": -3}, ["limits.max_steps = -3", ">= 0"]),
         ({"phi": "abc"}, ["phi = 'abc'", "valid number"]),
         ({"domain.initial_radius_mm": 0.3}, ["domain.initial_radius_mm = 0.3", "too few"]),

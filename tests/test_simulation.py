@@ -527,6 +527,51 @@ def test_stretched_front_at_a_wall_goes_to_the_mirror_image_too():
     assert gained[~wall_side & ~beyond].sum() == pytest.approx(0.36, rel=1e-12)
 
 
+def test_stretched_front_from_a_physical_distance():
+    """With ``numerics.stretch_start_mm`` the receivers begin that far along
+    the chain from the moved stretch's middle node, not at its end. Straight
+    front, spacing 0.4 mm, three nodes moved (the middle one 0.8 mm from the
+    first fixed node), reach 1 mm, start 2 mm: the nodes 2.0, 2.4 and 2.8 mm
+    from the middle on either side, 0.1 each."""
+    sim = make(0.3, seed=2, **{"domain.geometry": "line", "noise.amplitude": 0.0,
+                               "numerics.thickness_noise": 0.0,
+                               "numerics.stretch_start_mm": 2.0})
+    st = sim._st
+    nf, conc, air = st[IX["nf"]], st[IX["conc"]], st[IX["air"]]
+    dg = st[IX["prm"]][stepper.P_GRID]
+    ids = sim.node_ids
+    mid = len(ids) // 2
+    masses = np.ones(3)
+    old = conc * (1.0 - air)
+    stepper._shed_stretched_front(st, ids[mid - 1:mid + 2], masses, 3, ids[mid - 2],
+                                  ids[mid + 2], 0.6, 1.0)
+    gained = (conc * (1.0 - air) - old).sum(axis=0)
+    cx = (np.arange(conc.shape[1]) + 0.5) * dg
+    x0 = nf[ids[mid], X]
+    for sign in (-1.0, 1.0):  # 0.1 each at 2.0, 2.4, 2.8 mm, nothing nearer
+        far = sign * (cx - x0)
+        assert gained[(far > 1.8) & (far < 3.0)].sum() == pytest.approx(0.3, rel=1e-12)
+        assert gained[(far > -0.2) & (far < 1.8)].sum() == 0.0
+    assert gained.sum() == pytest.approx(0.6, rel=1e-12)
+
+
+def test_a_checkpoint_from_before_a_new_parameter_resumes():
+    """Checkpoints written before P_STRETCH_START was added hold 16 float
+    parameters; they resume with the config's value for the new one and
+    continue bit for bit."""
+    cfg = Config.build(phi=0.3, seed=4, **TINY)
+    sim = Simulation(cfg)
+    sim.step(300)
+    state = sim.state()
+    old = {**state, "prm": state["prm"][:16].copy()}
+    a, b = Simulation.from_state(cfg, state), Simulation.from_state(cfg, old)
+    assert len(b._st[IX["prm"]]) == stepper.N_PRM
+    a.step(500)
+    b.step(500)
+    np.testing.assert_array_equal(a.chain_xy, b.chain_xy)
+    np.testing.assert_array_equal(a.concentration, b.concentration)
+
+
 def tip_over_side_thickness(**overrides):
     """Mean L of the nodes with kappa > 0.15 /mm over that of the nodes with
     |kappa| < 0.05 /mm at the end of a default run (phi 0.3, seed 0)."""

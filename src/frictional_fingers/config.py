@@ -89,6 +89,10 @@ class Numerics(_Section):
     front_stretch: bool = Field(
         True, description="the front a move stretches passes its beads to the sides"
     )
+    stretch_start_mm: float | None = Field(
+        None, gt=0, description="chain distance from the moved node at which the stretched "
+        "front's receivers begin, mm (unset: the end of the moved stretch, 4 delta)"
+    )
 
     @model_validator(mode="after")
     def _odd_segment(self) -> Numerics:

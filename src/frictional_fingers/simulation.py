@@ -63,6 +63,10 @@ class Simulation:
         if _state is None:
             _state = self._initial_state()
         names = STATE_ARRAYS
+        if len(_state["prm"]) < S.N_PRM:  # a checkpoint from before a parameter was added
+            prm = self._float_params()
+            prm[:len(_state["prm"])] = _state["prm"]
+            _state = {**_state, "prm": prm}
         self._st = tuple(_state[k] for k in names) + stepper.scratch()
         self.rng_state = self._st[names.index("rng")]
         self.mass_initial = float(_state["mass_initial"])
@@ -166,6 +170,7 @@ class Simulation:
         p[S.P_LMAX] = c.max_thickness
         p[S.P_COS_HALF] = np.cos(np.radians(num.sector_deg) / 2.0)
         p[S.P_FRONT_STRETCH] = float(num.front_stretch)
+        p[S.P_STRETCH_START] = num.stretch_start_mm or 0.0
         p[S.P_LNOISE] = num.thickness_noise * num.grid_mm
         p[S.P_WIDTH] = c.domain.width_mm
         p[S.P_HEIGHT] = c.domain.height_mm

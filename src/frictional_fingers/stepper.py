@@ -63,8 +63,9 @@ from .spline import curvature_with, evaluate, solve_second_derivatives
 
 # float parameters
 (P_SPACING, P_GRID, P_MOVE, P_STRETCH, P_A, P_LMAX, P_COS_HALF, P_LNOISE, P_WIDTH,
- P_HEIGHT, P_MARGIN, P_JANSSEN, P_GRADIENT, P_EX, P_EY, P_FRONT_STRETCH) = range(16)
-N_PRM = 16
+ P_HEIGHT, P_MARGIN, P_JANSSEN, P_GRADIENT, P_EX, P_EY, P_FRONT_STRETCH,
+ P_STRETCH_START) = range(17)
+N_PRM = 17  # P_STRETCH_START: 0 = unset (checkpoints of 16 entries predate it)
 # integer parameters
 I_HALF, I_CURVE, I_LAW, I_NOISE_MODE, I_MAX_NEW, I_STOP_WALLS, I_DEPOSIT, I_PINNED = range(8)
 N_IPRM = 8  # I_STOP_WALLS: bit w set if reaching wall w ends the run; I_PINNED: 1 if the
@@ -581,6 +582,25 @@ def _deposit_in_wedge(st, node, m, near):
 
 
 @kernel
+def _from_middle(st, ids, n, side, p):
+    """Chain length (mm) from the middle new node ids[n // 2] to node ``p``
+    just beyond the moved stretch on ``side`` (0: before it), or to the
+    stretch's end node if ``p`` < 0 (a wall)."""
+    nf = st[0]
+    d = 0.0
+    j = n // 2
+    last = 0 if side == 0 else n - 1
+    step = -1 if side == 0 else 1
+    while j != last:
+        a, b = ids[j], ids[j + step]
+        d += np.hypot(nf[b, X] - nf[a, X], nf[b, Y] - nf[a, Y])
+        j += step
+    if p >= 0:
+        d += np.hypot(nf[p, X] - nf[ids[last], X], nf[p, Y] - nf[ids[last], Y])
+    return d
+
+
+@kernel
 def _among(node, ids, n):
     """Is ``node`` one of ids[:n]?"""
     for j in range(n):
@@ -597,9 +617,11 @@ def _shed_stretched_front(st, ids, masses, n, before, after, stretched, reach):
     it (mean thickness L) as the paper's Eq. 10 does at a finger tip: the
     front area L dl (``stretched``, cell-area units) leaves the moved stretch
     ids[:n] for the nodes within ``reach`` (mm of chain, at least one node)
-    on either side. Taken from the new nodes' beads in proportion (at most
-    90 % of them) and given in equal parts to those nodes' fronts; no cell is
-    emptied, so the flags stay monotone. At a wall the chain continues as
+    on either side, beyond the moved stretch or, if the stretch-start
+    parameter is set, beyond that chain distance from the stretch's middle
+    node, whichever is farther. Taken from the new nodes' beads in
+    proportion (at most 90 % of them) and given in equal parts to those
+    nodes' fronts; no cell is emptied, so the flags stay monotone. At a wall the chain continues as
     its mirror image, so a walk that reaches an end node turns back along
     the chain (the mirror's share comes back to the nodes it mirrors).
     """
@@ -612,11 +634,15 @@ def _shed_stretched_front(st, ids, masses, n, before, after, stretched, reach):
         return
     sides = wi[WI_CELLS]  # free once the sweep is applied
     ns = 0
+    start = st[11][P_STRETCH_START]
     for side in range(2):
         step = PREV if side == 0 else NEXT
         p = before if side == 0 else after
         turned = False
         walked = 0.0
+        skip = 0.0  # chain length to pass before the receivers begin
+        if start > 0.0:
+            skip = max(0.0, start - _from_middle(st, ids, n, side, p))
         if p < 0:  # the moved stretch ends on a wall: continue in its mirror image
             end = ids[0] if side == 0 else ids[n - 1]
             step = NEXT if side == 0 else PREV
@@ -624,9 +650,13 @@ def _shed_stretched_front(st, ids, masses, n, before, after, stretched, reach):
             p = ni[end, step]
             if p >= 0:
                 walked = np.hypot(nf[p, X] - nf[end, X], nf[p, Y] - nf[end, Y])
-        while p >= 0 and (walked < reach or walked == 0.0) and ns < sides.shape[0]:
-            sides[ns] = p
-            ns += 1
+        first = ns
+        while p >= 0 and ns < sides.shape[0]:
+            if walked >= skip + reach and ns > first:
+                break
+            if walked >= skip:
+                sides[ns] = p
+                ns += 1
             q = ni[p, step]
             if q < 0 and not turned:  # an end node on a wall: back along the mirror
                 step = NEXT if step == PREV else PREV
