@@ -78,3 +78,16 @@ def test_at_half_the_spacing_every_phi_05_disc_grows_branched_fingers(fine):
     tips (measured 5, 5, 8)."""
     assert [s["stop_reason"] for s in fine[0.5]] == ["edge"] * SEEDS
     assert min(s["finger_tips"] for s in fine[0.5]) >= 4, [s["finger_tips"] for s in fine[0.5]]
+
+
+@pytest.mark.slow
+def test_with_a_physical_stretch_window_lambda_converges():
+    """``numerics.stretch_start_mm = 1.6`` (the paper's 4 delta): halving the
+    node spacing with the bead-noise field held fixed (100 cells of half the
+    size) changes Lambda at phi = 0.3 by -2.1 % (5.27 to 5.16 mm, 3 seeds);
+    without the switch by +7.0 % (docs/validation.md section 5). The bound
+    of 5 % lies between the two."""
+    window = {"numerics.stretch_start_mm": 1.6}
+    coarse = mean_lambda(0.3, **window)
+    fine = mean_lambda(0.3, **window, **FINE, **{"noise.correlation_cells": 100})
+    assert abs(fine / coarse - 1) < 0.05, (coarse, fine)
