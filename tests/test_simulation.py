@@ -415,7 +415,8 @@ def test_wedge_deposit_fills_the_strip_ahead_nearest_first(from_link):
     """A straight front (line geometry, no noise): a node's beads go to the
     free cells straight ahead of it, between the mid-points to its
     neighbours, nearest first, exactly as much as it was given; the same
-    when the scan starts at the node's link distance (its lower bound)."""
+    whether the scan starts at the node's link distance (a lower bound of
+    its free cells) or, with no link, at the node."""
     sim = make(0.3, seed=2, **{"domain.geometry": "line", "noise.amplitude": 0.0,
                                "numerics.thickness_noise": 0.0})
     st = sim._st
@@ -426,9 +427,11 @@ def test_wedge_deposit_fills_the_strip_ahead_nearest_first(from_link):
     room = (1.0 - conc.ravel()[expected]) * (1.0 - air.ravel()[expected])
     mass = room[:3].sum() + 0.5 * room[3]  # fills three cells and half a fourth
     before = conc.copy()
-    near = nf[node, stepper.DIST] if from_link else 0.0
-    assert not from_link or near > 0.5
-    rest = stepper._deposit_in_wedge(st, node, mass, near)
+    ni = st[IX["ni"]]
+    assert ni[node, LINK] >= 0 and nf[node, stepper.DIST] > 0.5
+    if not from_link:
+        ni[node, LINK] = -1  # as for a moved node: the scan starts at the node
+    rest = stepper._deposit_in_wedge(st, node, mass)
     assert rest == 0.0
     changed = np.flatnonzero(conc.ravel() != before.ravel())
     np.testing.assert_array_equal(np.sort(changed), np.sort(expected[:4]))
@@ -455,7 +458,7 @@ def deposit_ahead_of_a_deep_strip(deposit, depth=1.6, mass=0.5):
     conc.flat[strip[d <= depth]] = 1.0
     flags.flat[strip[d <= depth]] |= COMPACT
     before = conc.copy()
-    rest = stepper._deposit_in_wedge(st, node, mass, 0.0)
+    rest = stepper._deposit_in_wedge(st, node, mass)
     return rest, (conc - before) * (1.0 - air), strip[d > depth], nf[node, stepper.DIST] + dg
 
 
@@ -475,30 +478,45 @@ def test_wedge_front_fills_only_as_deep_as_the_front():
     assert rest == 0.5 and not gained.any()
 
 
+def shed_on_a_straight_front(pick, **overrides):
+    """Shed 0.6 of the beads of three moved nodes (1 each) with reach 1 mm on
+    a straight line front (0.4 mm spacing, no noise); ``pick(ids)`` gives
+    (moved ids, node before, node after). Checks that the moved nodes keep
+    0.8 each and no cell lost beads; returns (nf, ids, beads gained per grid
+    column, column centres x in mm)."""
+    sim = make(0.3, seed=2, **{"domain.geometry": "line", "noise.amplitude": 0.0,
+                               "numerics.thickness_noise": 0.0, **overrides})
+    st = sim._st
+    nf, conc, air = st[IX["nf"]], st[IX["conc"]], st[IX["air"]]
+    ids = sim.node_ids
+    moved, before, after = pick(ids)
+    masses = np.ones(3)
+    old = conc * (1.0 - air)
+    stepper._shed_stretched_front(st, moved, masses, 3, before, after, 0.6, 1.0)
+    np.testing.assert_allclose(masses, 0.8, rtol=1e-14)
+    gained = conc * (1.0 - air) - old
+    assert gained.min() >= 0.0
+    assert gained.sum() == pytest.approx(0.6, rel=1e-12)
+    cx = (np.arange(conc.shape[1]) + 0.5) * st[IX["prm"]][stepper.P_GRID]
+    return nf, ids, gained.sum(axis=0), cx
+
+
+def around_the_middle(ids):
+    mid = len(ids) // 2
+    return ids[mid - 1:mid + 2], ids[mid - 2], ids[mid + 2]
+
+
 def test_stretched_front_goes_to_the_sides():
     """The shed beads leave the new nodes in proportion and go, in equal
     parts, ahead of the nodes within ``reach`` of chain on either side (on a
     straight chain with 0.4 mm spacing and reach 1 mm: three nodes a side)."""
-    sim = make(0.3, seed=2, **{"domain.geometry": "line", "noise.amplitude": 0.0,
-                               "numerics.thickness_noise": 0.0})
-    st = sim._st
-    nf, conc, air = st[IX["nf"]], st[IX["conc"]], st[IX["air"]]
-    dg = st[IX["prm"]][stepper.P_GRID]
-    ids = sim.node_ids
+    nf, ids, gained, cx = shed_on_a_straight_front(around_the_middle)
+    dg = cx[1] - cx[0]
     mid = len(ids) // 2
-    before, after = ids[mid - 2], ids[mid + 2]
-    masses = np.ones(3)
-    old = conc * (1.0 - air)
-    stepper._shed_stretched_front(st, ids[mid - 1:mid + 2], masses, 3, before, after, 0.6, 1.0)
-    np.testing.assert_allclose(masses, 0.8, rtol=1e-14)
-    gained = conc * (1.0 - air) - old
-    assert gained.min() >= 0.0
-    cx = (np.arange(conc.shape[1]) + 0.5) * dg
-    for end, outward in ((before, ids[mid - 4]), (after, ids[mid + 4])):
+    for end, outward in ((ids[mid - 2], ids[mid - 4]), (ids[mid + 2], ids[mid + 4])):
         lo, hi = sorted((nf[end, X], nf[outward, X]))
         near = (cx >= lo - 0.2 - dg) & (cx <= hi + 0.2 + dg)
-        assert gained[:, near].sum() == pytest.approx(0.3, rel=1e-12)
-    assert gained.sum() == pytest.approx(0.6, rel=1e-12)
+        assert gained[near].sum() == pytest.approx(0.3, rel=1e-12)
 
 
 def test_stretched_front_at_a_wall_goes_to_the_mirror_image_too():
@@ -508,19 +526,8 @@ def test_stretched_front_at_a_wall_goes_to_the_mirror_image_too():
     move). Straight line front, spacing 0.4 mm, reach 1 mm, the first three
     nodes moved (ids[0] on the wall at x = 30 mm): ids[1] and ids[2] on the
     wall side, ids[3..5] on the other, 0.12 each."""
-    sim = make(0.3, seed=2, **{"domain.geometry": "line", "noise.amplitude": 0.0,
-                               "numerics.thickness_noise": 0.0})
-    st = sim._st
-    nf, conc, air = st[IX["nf"]], st[IX["conc"]], st[IX["air"]]
-    dg = st[IX["prm"]][stepper.P_GRID]
-    ids = sim.node_ids
+    nf, ids, gained, cx = shed_on_a_straight_front(lambda ids: (ids[:3], -1, ids[3]))
     assert nf[ids[0], X] == 30.0 and nf[ids[1], X] == pytest.approx(29.6)
-    masses = np.ones(3)
-    old = conc * (1.0 - air)
-    stepper._shed_stretched_front(st, ids[:3], masses, 3, -1, ids[3], 0.6, 1.0)
-    np.testing.assert_allclose(masses, 0.8, rtol=1e-14)
-    gained = (conc * (1.0 - air) - old).sum(axis=0)
-    cx = (np.arange(conc.shape[1]) + 0.5) * dg
     wall_side = cx > 0.5 * (nf[ids[2], X] + nf[ids[3], X])
     assert gained[wall_side].sum() == pytest.approx(0.24, rel=1e-12)
     beyond = cx < 0.5 * (nf[ids[5], X] + nf[ids[6], X])
@@ -533,26 +540,13 @@ def test_stretched_front_from_a_physical_distance():
     front, spacing 0.4 mm, three nodes moved (the middle one 0.8 mm from the
     first fixed node), reach 1 mm, start 2 mm: the nodes 2.0, 2.4 and 2.8 mm
     from the middle on either side, 0.1 each."""
-    sim = make(0.3, seed=2, **{"domain.geometry": "line", "noise.amplitude": 0.0,
-                               "numerics.thickness_noise": 0.0,
-                               "numerics.stretch_start_mm": 2.0})
-    st = sim._st
-    nf, conc, air = st[IX["nf"]], st[IX["conc"]], st[IX["air"]]
-    dg = st[IX["prm"]][stepper.P_GRID]
-    ids = sim.node_ids
-    mid = len(ids) // 2
-    masses = np.ones(3)
-    old = conc * (1.0 - air)
-    stepper._shed_stretched_front(st, ids[mid - 1:mid + 2], masses, 3, ids[mid - 2],
-                                  ids[mid + 2], 0.6, 1.0)
-    gained = (conc * (1.0 - air) - old).sum(axis=0)
-    cx = (np.arange(conc.shape[1]) + 0.5) * dg
-    x0 = nf[ids[mid], X]
+    nf, ids, gained, cx = shed_on_a_straight_front(
+        around_the_middle, **{"numerics.stretch_start_mm": 2.0})
+    x0 = nf[ids[len(ids) // 2], X]
     for sign in (-1.0, 1.0):  # 0.1 each at 2.0, 2.4, 2.8 mm, nothing nearer
         far = sign * (cx - x0)
         assert gained[(far > 1.8) & (far < 3.0)].sum() == pytest.approx(0.3, rel=1e-12)
         assert gained[(far > -0.2) & (far < 1.8)].sum() == 0.0
-    assert gained.sum() == pytest.approx(0.6, rel=1e-12)
 
 
 def test_a_checkpoint_from_before_a_new_parameter_resumes():

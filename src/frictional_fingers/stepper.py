@@ -104,8 +104,7 @@ W_TARGET = 16  # t, px, py, mx, my of the target spline (5 rows) + work (5 rows)
 W_PLACE = 26  # ts, cum, xs, ys of the arc-length table (4 rows)
 W_CLIP = 30  # polygon clipping scratch (4 rows)
 W_LOOPX, W_LOOPY, W_WINDOW = 34, 35, 36  # swept loop and its coverage window
-W_NEAR = 37  # lower bounds of the receivers' free-cell distances (deposit)
-N_WS, N_WI, WS_WIDTH = 38, 5, 4096
+N_WS, N_WI, WS_WIDTH = 37, 5, 4096
 WI_SEG, WI_CELLS, WI_IDS, WI_MOVING, WI_GATHER = 0, 1, 2, 3, 4
 
 
@@ -448,22 +447,21 @@ def pick(st):
 
 
 @kernel
-def deposit(st, nodes, masses, n, near):
+def deposit(st, nodes, masses, n):
     """Put masses[k] (cell-area units) of beads into the front ahead of nodes[k].
 
     With a wedge deposit the beads first fill the node's wedge (see
-    :func:`_deposit_in_wedge`; near[k] is a lower bound, mm, of the distance
-    of any free cell of the node's sector, 0 if unknown); the rest, or all of
-    it with the link deposit, goes to the node's link, a full link passing
-    the rest to the next one. A node with no link left turns stagnant and its
-    rest goes to the other nodes, then, as a last resort that keeps mass
-    exact, to the nearest free cell anywhere.
+    :func:`_deposit_in_wedge`); the rest, or all of it with the link deposit,
+    goes to the node's link, a full link passing the rest to the next one. A
+    node with no link left turns stagnant and its rest goes to the other
+    nodes, then, as a last resort that keeps mass exact, to the nearest free
+    cell anywhere.
     """
     nf, ni, cnt, conc, air, flags, prm = st[0], st[1], st[4], st[6], st[7], st[8], st[11]
     if st[12][I_DEPOSIT] != TO_LINK:
         for k in range(n):
             if ni[nodes[k], STATE] == MOBILE:
-                masses[k] = _deposit_in_wedge(st, nodes[k], masses[k], near[k])
+                masses[k] = _deposit_in_wedge(st, nodes[k], masses[k])
     rest = 0.0
     for sweep in range(2):
         for k in range(n):
@@ -513,14 +511,15 @@ def _wedge_edge(st, node, other, twin):
 
 
 @kernel
-def _deposit_in_wedge(st, node, m, near):
+def _deposit_in_wedge(st, node, m):
     """Put ``m`` (cell-area units) of beads into the free cells of the node's
     wedge within L_max and the link sector, nearest first (by distance from
     the centre of the node's cell, as the stencil is sorted); return the rest.
-    ``near`` (mm) is a lower bound of the distance of every free cell of the
-    sector (the node's link distance, if its normal has not changed since);
-    the scan starts at the first stencil entry that can be that far, which
-    changes nothing but the time a thick front costs.
+    A node with a link (LINK >= 0) has its link distance found for its
+    present normal, and cells only fill, so no free cell of its sector is
+    nearer: the scan starts at the first stencil entry that can be that
+    far, which changes nothing but the time a thick front costs. (A moved
+    node has no link until it is re-evaluated.)
 
     The wedge is bounded by the lines that leave the points half-way to the
     two neighbours along their mean normals: the part of the front that the
@@ -549,8 +548,9 @@ def _deposit_in_wedge(st, node, m, near):
     cj = int(np.floor(y / dg))
     slack = np.hypot(x - (ci + 0.5) * dg, y - (cj + 0.5) * dg)
     b = _bin(ux, uy, offstart)
-    # entries nearer than this (centre distance + slack < near) are full or
-    # outside the sector; the margin keeps rounding ties in the scan
+    # entries nearer than this (centre distance + slack < link distance) are
+    # full or outside the sector; the margin keeps rounding ties in the scan
+    near = nf[node, DIST] if ni[node, LINK] >= 0 else 0.0
     lo, hi = offstart[b], offstart[b + 1]
     skip = (near - slack) / dg - 1e-9
     while lo < hi:
@@ -590,23 +590,14 @@ def _from_middle(st, ids, n, side, p):
     d = 0.0
     j = n // 2
     last = 0 if side == 0 else n - 1
-    step = -1 if side == 0 else 1
+    way = -1 if side == 0 else 1
     while j != last:
-        a, b = ids[j], ids[j + step]
+        a, b = ids[j], ids[j + way]
         d += np.hypot(nf[b, X] - nf[a, X], nf[b, Y] - nf[a, Y])
-        j += step
+        j += way
     if p >= 0:
         d += np.hypot(nf[p, X] - nf[ids[last], X], nf[p, Y] - nf[ids[last], Y])
     return d
-
-
-@kernel
-def _among(node, ids, n):
-    """Is ``node`` one of ids[:n]?"""
-    for j in range(n):
-        if ids[j] == node:
-            return True
-    return False
 
 
 @kernel
@@ -621,9 +612,10 @@ def _shed_stretched_front(st, ids, masses, n, before, after, stretched, reach):
     parameter is set, beyond that chain distance from the stretch's middle
     node, whichever is farther. Taken from the new nodes' beads in
     proportion (at most 90 % of them) and given in equal parts to those
-    nodes' fronts; no cell is emptied, so the flags stay monotone. At a wall the chain continues as
-    its mirror image, so a walk that reaches an end node turns back along
-    the chain (the mirror's share comes back to the nodes it mirrors).
+    nodes' fronts; no cell is emptied, so the flags stay monotone. At a wall
+    the chain continues as its mirror image, so a walk that reaches an end
+    node turns back along the chain (the mirror's share comes back to the
+    nodes it mirrors).
     """
     nf, ni, wi, ws = st[0], st[1], st[16], st[15]
     total = 0.0
@@ -636,7 +628,7 @@ def _shed_stretched_front(st, ids, masses, n, before, after, stretched, reach):
     ns = 0
     start = st[11][P_STRETCH_START]
     for side in range(2):
-        step = PREV if side == 0 else NEXT
+        way = PREV if side == 0 else NEXT
         p = before if side == 0 else after
         turned = False
         walked = 0.0
@@ -645,9 +637,9 @@ def _shed_stretched_front(st, ids, masses, n, before, after, stretched, reach):
             skip = max(0.0, start - _from_middle(st, ids, n, side, p))
         if p < 0:  # the moved stretch ends on a wall: continue in its mirror image
             end = ids[0] if side == 0 else ids[n - 1]
-            step = NEXT if side == 0 else PREV
+            way = NEXT if side == 0 else PREV
             turned = True
-            p = ni[end, step]
+            p = ni[end, way]
             if p >= 0:
                 walked = np.hypot(nf[p, X] - nf[end, X], nf[p, Y] - nf[end, Y])
         first = ns
@@ -657,11 +649,11 @@ def _shed_stretched_front(st, ids, masses, n, before, after, stretched, reach):
             if walked >= skip:
                 sides[ns] = p
                 ns += 1
-            q = ni[p, step]
+            q = ni[p, way]
             if q < 0 and not turned:  # an end node on a wall: back along the mirror
-                step = NEXT if step == PREV else PREV
+                way = NEXT if way == PREV else PREV
                 turned = True
-                q = ni[p, step]
+                q = ni[p, way]
             if q >= 0:
                 walked += np.hypot(nf[q, X] - nf[p, X], nf[q, Y] - nf[p, Y])
             p = q
@@ -670,13 +662,9 @@ def _shed_stretched_front(st, ids, masses, n, before, after, stretched, reach):
     for j in range(n):
         masses[j] -= shed * masses[j] / total
     share = ws[W_DAREA]  # free once the sweep is applied
-    near = ws[W_NEAR]
     for j in range(ns):
         share[j] = shed / ns
-        # a receiver outside the moved stretch keeps the normal its link
-        # distance was found with, and cells have only filled since
-        near[j] = 0.0 if _among(sides[j], ids, n) else nf[sides[j], DIST]
-    deposit(st, sides, share, ns, near)
+    deposit(st, sides, share, ns)
 
 
 @kernel
@@ -1114,10 +1102,7 @@ def step(st):
         _shed_stretched_front(st, ids, masses, n, before, after,
                               thick * (new_length - old_length) / (prm[P_GRID] * prm[P_GRID]),
                               thick)
-    near = ws[W_NEAR]
-    for j in range(n):
-        near[j] = 0.0  # new nodes: their links are not searched yet
-    deposit(st, ids, masses, n, near)
+    deposit(st, ids, masses, n)
     if deficit > 0.0:
         withdraw(st, ids, n, deficit)
     # re-evaluate the new nodes and every node whose spline they touch
@@ -1178,7 +1163,7 @@ def initialize(st, ids, masses):
     n = ids.shape[0]
     for k in range(n):
         update_geometry(st, ids[k])
-    deposit(st, ids, masses, n, np.zeros(n))  # the whole chain: more than the scratch width
+    deposit(st, ids, masses, n)
     for k in range(n):
         evaluate_node(st, ids[k], False)
 
