@@ -10,11 +10,11 @@ along the inlet wall (for docs/validation.md, section 6).
 """
 
 import argparse
-import csv
 from collections import defaultdict
 from pathlib import Path
 
 from frictional_fingers.storage import open_run
+from frictional_fingers.sweep import read_results
 
 
 def main():
@@ -23,11 +23,10 @@ def main():
     ap.add_argument("--into", type=float, default=50.0, help="reach counted as into the cell, mm")
     args = ap.parse_args()
     groups = defaultdict(list)
-    with open(args.sweep / "results.csv") as f:
-        for row in csv.DictReader(f):
-            last = open_run(args.sweep / row["run"] / "run.h5").snapshot(-1)
-            reach = float(last.chain_xy[:, 1].max())
-            groups[float(row["phi"])].append((row["stop_reason"], float(row["lambda_mm"]), reach))
+    for row in read_results(args.sweep):
+        last = open_run(args.sweep / row["run"] / "run.h5").snapshot(-1)
+        reach = float(last.chain_xy[:, 1].max())
+        groups[float(row["phi"])].append((row["stop_reason"], float(row["lambda_mm"]), reach))
     for phi, runs in sorted(groups.items()):
         into = sum(r[2] > args.into for r in runs)
         print(f"phi = {phi:g}: {into} of {len(runs)} runs reach more than {args.into:g} mm")
