@@ -100,6 +100,31 @@ def test_option_overrides_config_file(tmp_path, capsys):
     assert summary["phi"] == 0.4 and summary["steps"] == 30
 
 
+def test_preset_under_set_and_options(tmp_path, capsys):
+    from frictional_fingers import open_run
+
+    code, _, _ = run_cli(["run", "--preset", "fine", "--set", "numerics.stretch_start_mm=0.8",
+                          "--phi", "0.4", "--width", "30", "--height", "30", "--max-steps", "20",
+                          "--out", str(tmp_path / "r"), "-q"], capsys)
+    assert code == 0
+    numerics = open_run(tmp_path / "r").config.numerics
+    assert (numerics.node_spacing_mm, numerics.stretch_start_mm) == (0.2, 0.8)
+    code, _, err = run_cli(["run", "--preset", "coarse"], capsys)
+    assert code == 2 and "--preset" in err and "fine" in err
+
+
+def test_fig9_reuses_a_run_only_of_the_same_config(tmp_path):
+    from frictional_fingers import Config, runner
+    from frictional_fingers.cli import _finished_with
+
+    config = Config.build(**{"domain.width_mm": 30, "domain.height_mm": 30,
+                             "limits.max_steps": 20})
+    assert not _finished_with(tmp_path / "r", config)
+    runner.run_to_directory(config, tmp_path / "r")
+    assert _finished_with(tmp_path / "r", config)
+    assert not _finished_with(tmp_path / "r", config.replace(preset="fine"))
+
+
 def test_bad_config_file_key(tmp_path, capsys):
     path = tmp_path / "run.toml"
     path.write_text("[noise]\namplitude = 2\n")

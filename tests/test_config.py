@@ -93,6 +93,26 @@ def test_dotted_overrides():
         Config.build(**{"phi.x": 1})
 
 
+def test_presets_sit_between_the_file_and_the_overrides():
+    from frictional_fingers.config import PRESETS
+
+    fine = Config.build(preset="fine")
+    assert fine.numerics.node_spacing_mm == PRESETS["fine"]["numerics.node_spacing_mm"] == 0.2
+    # the fine preset keeps the default's bead-noise field: 50 cells of 0.267 mm = 13.3 mm
+    default = Config.build()
+    assert fine.noise.correlation_cells * fine.numerics.grid_mm == pytest.approx(
+        default.noise.correlation_cells * default.numerics.grid_mm)
+    both = Config.build(preset=("experiment", "fine"))
+    assert (both.domain.width_mm, both.numerics.node_spacing_mm) == (200.0, 0.2)
+    # data < preset < overrides
+    c = Config.from_toml("[numerics]\nnode_spacing_mm = 0.3\nstretch_start_mm = 2.0\n",
+                         preset="fine", **{"numerics.stretch_start_mm": 0.8})
+    assert (c.numerics.node_spacing_mm, c.numerics.stretch_start_mm) == (0.2, 0.8)
+    assert Config.build(preset=()) == default == Config.build(preset=None)
+    with pytest.raises(ConfigError, match="preset = 'coarse': unknown .*experiment, fine"):
+        Config.build(preset="coarse")
+
+
 @pytest.mark.parametrize(
     "overrides, fragments",
     [

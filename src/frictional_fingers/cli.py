@@ -11,19 +11,14 @@ from typing import Any
 import click
 
 from . import __version__, runner, storage
-from .config import Config, ConfigError
-
-# named sets of options; explicit options override them
-PRESETS: dict[str, dict[str, Any]] = {
-    # the cell of the paper's section II: 20 cm across, 30 cm long, inlet on a short side
-    "experiment": {"domain.width_mm": 200.0, "domain.height_mm": 300.0},
-}
+from .config import PRESETS, Config, ConfigError
 
 
-def _with_preset(preset: str | None, options: dict[str, Any]) -> dict[str, Any]:
-    """The preset's values, overridden by the options the user gave."""
-    given = {k: v for k, v in options.items() if v is not None}
-    return {**PRESETS.get(preset or "", {}), **given}
+# --preset NAME, repeatable: named settings (config.PRESETS) under --set and the options
+preset_option = click.option(
+    "--preset", "presets", multiple=True, type=click.Choice(sorted(PRESETS)),
+    help="named settings, repeatable: experiment (the paper's 200 x 300 mm cell), "
+         "fine (half the node spacing: the fronts branch)")
 
 
 # for the duration estimate of a sweep: one core runs the default case at about
@@ -80,9 +75,10 @@ def _scalar(text: str) -> Any:
     return text
 
 
-def build_config(config_file: Path | None, options: dict[str, Any],
-                 sets: tuple[str, ...]) -> Config:
-    """Config from an optional TOML file, then ``--set`` pairs, then named options."""
+def build_config(config_file: Path | None, options: dict[str, Any], sets: tuple[str, ...],
+                 presets: tuple[str, ...] = ()) -> Config:
+    """Config from an optional TOML file, then presets, then ``--set`` pairs, then named
+    options, each overriding the one before."""
     overrides = _parse_sets(sets)
     overrides.update({k: v for k, v in options.items() if v is not None})
     if config_file is not None:
@@ -90,8 +86,8 @@ def build_config(config_file: Path | None, options: dict[str, Any],
             text = Path(config_file).read_text()
         except OSError as err:
             raise UserError(f"--config {config_file}: {err.strerror}") from None
-        return Config.from_toml(text, **overrides)
-    return Config.build(**overrides)
+        return Config.from_toml(text, preset=presets, **overrides)
+    return Config.build(preset=presets, **overrides)
 
 
 @cli.command()
@@ -102,8 +98,7 @@ def build_config(config_file: Path | None, options: dict[str, Any],
 @click.option("--max-steps", type=int, help="stop after this many steps")
 @click.option("--geometry", type=click.Choice(["radial", "nozzle", "line"]),
               help="central disc, side nozzle or line drainage [radial]")
-@click.option("--preset", type=click.Choice(sorted(PRESETS)),
-              help="experiment: the paper's 200 x 300 mm cell")
+@preset_option
 @click.option("--name", help="run name [<geometry>-phi<phi>-seed<seed>]")
 @click.option("--config", "config_file", type=click.Path(path_type=Path),
               help="TOML config file (see `fingers config`)")
@@ -112,13 +107,12 @@ def build_config(config_file: Path | None, options: dict[str, Any],
 @click.option("--out", type=click.Path(path_type=Path), help="run directory [runs/<name>]")
 @click.option("--quiet", "-q", is_flag=True, help="no progress output")
 @click.option("--force", is_flag=True, help="overwrite an existing run in --out")
-def run(phi, seed, width, height, max_steps, geometry, preset, name, config_file, sets, out,
+def run(phi, seed, width, height, max_steps, geometry, presets, name, config_file, sets, out,
         quiet, force) -> None:
     """Run one simulation; write summary.json and pattern.png into the run directory."""
-    options = _with_preset(preset, {"phi": phi, "seed": seed, "domain.width_mm": width,
-                                    "domain.height_mm": height, "limits.max_steps": max_steps,
-                                    "domain.geometry": geometry, "name": name})
-    config = build_config(config_file, options, sets)
+    options = {"phi": phi, "seed": seed, "domain.width_mm": width, "domain.height_mm": height,
+               "limits.max_steps": max_steps, "domain.geometry": geometry, "name": name}
+    config = build_config(config_file, options, sets, presets)
     out = out or Path("runs") / config.run_name
     if (out / "run.h5").exists() and not force:
         raise UserError(f"{out} already holds a run; use `fingers resume {out}` to continue it "
@@ -215,7 +209,7 @@ def _sweep_grid(phi: str, sets: tuple[str, ...]) -> dict[str, list[Any]]:
     return grid
 
 
-def _do_sweep(grid, seeds, seed, options, config_file, workers, scheduler, out, quiet):
+def _do_sweep(grid, seeds, seed, base: Config, workers, scheduler, out, quiet):
     from . import sweep as sw
 
     if seeds < 1:
@@ -224,7 +218,6 @@ def _do_sweep(grid, seeds, seed, options, config_file, workers, scheduler, out, 
         raise UserError(f"--seed {seed}: must be >= 0")
     if workers is not None and workers < 1:
         raise UserError(f"--workers {workers}: must be >= 1")
-    base = build_config(config_file, options, ())
     points = sw.expand(base, grid, seeds, seed)
     est = sum(sw.estimate_steps(p.config) for p in points) / ESTIMATE_STEPS_PER_S
     n_workers = workers or (None if scheduler else os.cpu_count())
@@ -255,7 +248,7 @@ def _do_sweep(grid, seeds, seed, options, config_file, workers, scheduler, out, 
 @click.option("--height", type=float, help="domain height, mm [100]")
 @click.option("--max-steps", type=int, help="stop each run after this many steps")
 @click.option("--geometry", type=click.Choice(["radial", "nozzle", "line"]), help="[radial]")
-@click.option("--preset", type=click.Choice(sorted(PRESETS)), help="the paper's cell")
+@preset_option
 @click.option("--config", "config_file", type=click.Path(path_type=Path), help="base TOML config")
 @click.option("--set", "sets", multiple=True, metavar="KEY=V1,V2",
               help="another swept config key, e.g. --set noise.amplitude=0.02,0.05")
@@ -264,13 +257,13 @@ def _do_sweep(grid, seeds, seed, options, config_file, workers, scheduler, out, 
 @click.option("--out", type=click.Path(path_type=Path), default=Path("runs/sweep"),
               show_default=True)
 @click.option("--quiet", "-q", is_flag=True)
-def sweep(phi, seeds, seed, width, height, max_steps, geometry, preset, config_file, sets,
+def sweep(phi, seeds, seed, width, height, max_steps, geometry, presets, config_file, sets,
           workers, scheduler, out, quiet) -> None:
     """Run a grid of simulations over phi, seeds and other keys on Dask."""
-    options = _with_preset(preset, {"domain.width_mm": width, "domain.height_mm": height,
-                                    "limits.max_steps": max_steps, "domain.geometry": geometry})
-    rows = _do_sweep(_sweep_grid(phi, sets), seeds, seed, options, config_file, workers,
-                     scheduler, out, quiet)
+    options = {"domain.width_mm": width, "domain.height_mm": height,
+               "limits.max_steps": max_steps, "domain.geometry": geometry}
+    base = build_config(config_file, options, (), presets)
+    rows = _do_sweep(_sweep_grid(phi, sets), seeds, seed, base, workers, scheduler, out, quiet)
     if any(r["status"] != "done" for r in rows):
         sys.exit(1)
 
@@ -358,13 +351,18 @@ def _fig11(sweep_dir: Path, out: Path) -> dict[str, float]:
 @click.argument("sweep_dir", required=False, type=click.Path(path_type=Path))
 @click.option("--out", type=click.Path(path_type=Path), help="image [fig9.png in the run dir]")
 @click.option("--columns", type=click.IntRange(2, 8), default=4, show_default=True)
-def fig9(sweep_dir: Path | None, out: Path | None, columns: int) -> None:
+@preset_option
+def fig9(sweep_dir: Path | None, out: Path | None, columns: int,
+         presets: tuple[str, ...]) -> None:
     """Rows phi = 0.1, 0.3, 0.5 of patterns in time (runs them if no SWEEP_DIR)."""
-    path = _fig9(sweep_dir, out, columns)
+    if sweep_dir is not None and presets:
+        raise UserError("--preset: only without SWEEP_DIR (a sweep's runs are already made)")
+    path = _fig9(sweep_dir, out, columns, presets)
     click.echo(str(path))
 
 
-def _fig9(sweep_dir: Path | None, out: Path | None, columns: int) -> Path:
+def _fig9(sweep_dir: Path | None, out: Path | None, columns: int,
+          presets: tuple[str, ...] = ()) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -386,11 +384,11 @@ def _fig9(sweep_dir: Path | None, out: Path | None, columns: int) -> Path:
             raise UserError(f"{sweep_dir}: no finished runs at phi = 0.1, 0.3 or 0.5")
         base = sweep_dir
     else:
-        base = Path("runs/fig9")
+        base = Path("runs/" + "-".join(("fig9",) + presets))
         for phi in wanted:
-            cfg = Config.build(phi=phi, name=f"fig9-phi{phi:g}")
+            cfg = Config.build(preset=presets, phi=phi, name=f"fig9-phi{phi:g}")
             d = base / cfg.run_name
-            if not (d / "summary.json").exists():
+            if not _finished_with(d, cfg):
                 runner.run_to_directory(cfg, d)
             dirs.append(d)
     fig = figure_fig9([storage.open_run(d) for d in dirs], columns)
@@ -400,6 +398,16 @@ def _fig9(sweep_dir: Path | None, out: Path | None, columns: int) -> Path:
     return out
 
 
+def _finished_with(directory: Path, config: Config) -> bool:
+    """Whether ``directory`` holds a finished run of exactly ``config``."""
+    if not (directory / "summary.json").exists():
+        return False
+    try:
+        return storage.open_run(directory).config == config
+    except storage.RunFileError:
+        return False
+
+
 @cli.command()
 @click.option("--out", type=click.Path(path_type=Path), default=Path("runs/reproduce"),
               show_default=True)
@@ -407,13 +415,15 @@ def _fig9(sweep_dir: Path | None, out: Path | None, columns: int) -> Path:
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="a config key for every run, e.g. --set numerics.node_spacing_mm=0.2 "
                    "(repeatable)")
+@preset_option
 @click.option("--workers", type=int, help="local worker processes [one per core]")
 @click.option("--scheduler", help="address of a running Dask scheduler")
-def reproduce(out: Path, seeds: int, sets: tuple[str, ...], workers: int | None,
-              scheduler: str | None) -> None:
+def reproduce(out: Path, seeds: int, sets: tuple[str, ...], presets: tuple[str, ...],
+              workers: int | None, scheduler: str | None) -> None:
     """The paper's Fig. 11 and Fig. 9: phi = 0.1 ... 0.5 x seeds on 100 x 100 mm."""
     grid = {"phi": [0.1, 0.2, 0.3, 0.4, 0.5]}
-    _do_sweep(grid, seeds, 0, _parse_sets(sets), None, workers, scheduler, out, False)
+    base = build_config(None, {}, sets, presets)
+    _do_sweep(grid, seeds, 0, base, workers, scheduler, out, False)
     fit = _fig11(out, out / "fig11.png")
     click.echo(f"Fig. 11: fitted slope {fit['slope_cm']:.4f} ± {fit['slope_stderr_cm']:.4f} cm "
                f"(paper 0.38 cm, theory {fit['theory_slope_cm']:.4f} cm) -> {out / 'fig11.png'}")

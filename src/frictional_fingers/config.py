@@ -12,6 +12,7 @@ message naming the key and the allowed range.
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Sequence
 from typing import Any, Literal
 
 import numpy as np
@@ -24,6 +25,34 @@ from . import theory
 
 class ConfigError(ValueError):
     """An invalid configuration value; the message names the key and the range."""
+
+
+# named sets of dotted-key settings (``Config.build(preset=...)``, ``--preset``)
+PRESETS: dict[str, dict[str, Any]] = {
+    # the cell of the paper's section II: 20 cm across, 30 cm long, inlet on a short side
+    "experiment": {"domain.width_mm": 200.0, "domain.height_mm": 300.0},
+    # half the paper's node spacing (grid, move and L noise halve with it), the bead
+    # noise kept 13 mm wide, the stretched front passed on from 1.2 mm of chain: the
+    # reading whose fronts branch (docs/validation.md, section 5)
+    "fine": {"numerics.node_spacing_mm": 0.2, "noise.correlation_cells": 100,
+             "numerics.stretch_start_mm": 1.2},
+}
+
+
+# one preset's name, several (applied in order), or none
+PresetNames = str | Sequence[str] | None
+
+
+def preset_settings(preset: PresetNames) -> dict[str, Any]:
+    """The dotted-key settings of one preset or several (later ones win)."""
+    names = [preset] if isinstance(preset, str) else list(preset or ())
+    settings: dict[str, Any] = {}
+    for name in names:
+        if name not in PRESETS:
+            raise ConfigError(f"preset = {name!r}: unknown (allowed: one of "
+                              f"{', '.join(sorted(PRESETS))})")
+        settings.update(PRESETS[name])
+    return settings
 
 
 class _Section(BaseModel):
@@ -202,13 +231,17 @@ class Config(_Section):
 
     # -- construction and I/O ---------------------------------------------
     @classmethod
-    def build(cls, data: dict[str, Any] | None = None, **overrides: Any) -> Config:
-        """Validated config from nested ``data`` and dotted-key ``overrides``.
+    def build(cls, data: dict[str, Any] | None = None, *,
+              preset: PresetNames = None,
+              **overrides: Any) -> Config:
+        """Validated config from nested ``data``, then named presets, then dotted-key
+        ``overrides`` (each overriding the one before).
 
-        ``Config.build(phi=0.2, **{"noise.amplitude": 0.02})``; raises ConfigError.
+        ``Config.build(phi=0.2, preset="fine", **{"noise.amplitude": 0.02})``;
+        raises ConfigError.
         """
         merged = _nested(dict(data or {}))
-        for key, value in overrides.items():
+        for key, value in {**preset_settings(preset), **overrides}.items():
             _set_dotted(merged, key, value)
         try:
             return cls.model_validate(merged)
@@ -226,12 +259,13 @@ class Config(_Section):
         return tomli_w.dumps(_drop_none(self.to_dict()))
 
     @classmethod
-    def from_toml(cls, text: str, **overrides: Any) -> Config:
+    def from_toml(cls, text: str, *, preset: PresetNames = None,
+                  **overrides: Any) -> Config:
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as err:
             raise ConfigError(f"config file is not valid TOML: {err}") from None
-        return cls.build(data, **overrides)
+        return cls.build(data, preset=preset, **overrides)
 
 
 
