@@ -13,7 +13,6 @@ import click
 from . import __version__, runner, storage
 from .config import PRESETS, Config, ConfigError
 
-
 # --preset NAME, repeatable: named settings (config.PRESETS) under --set and the options
 preset_option = click.option(
     "--preset", "presets", multiple=True, type=click.Choice(sorted(PRESETS)),
