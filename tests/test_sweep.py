@@ -210,6 +210,28 @@ def test_lambda_by_phi_and_fig11(tmp_path, capsys):
     assert fit["slope_cm"] == pytest.approx(float(x @ y / (x @ x)), rel=1e-9)
 
 
+def test_fig11_theory_line_uses_the_sweeps_a(tmp_path, capsys):
+    from frictional_fingers.analysis import sweep_a_mm2
+    from frictional_fingers.cli import main
+    from frictional_fingers.sweep import write_results
+    from frictional_fingers.theory import characteristic_length
+
+    rows = [{"run": f"r{k}", "phi": str(phi), "lambda_mm": "5.0", "status": "done",
+             "lambda_theory_mm": str(characteristic_length(phi, 2.0))}
+            for k, phi in enumerate([0.2, 0.4])]
+    assert sweep_a_mm2(rows) == pytest.approx(2.0, rel=1e-12)
+    assert sweep_a_mm2([{"phi": "0.2", "lambda_mm": "5"}]) is None
+    write_results(tmp_path, rows)
+    main(["figure", "fig11", str(tmp_path)])
+    fit = json.loads((tmp_path / "fig11.json").read_text())
+    assert fit["theory_slope_cm"] == pytest.approx(2 * np.sqrt(2.0) / 10, rel=1e-12)
+    rows[1]["lambda_theory_mm"] = str(characteristic_length(0.4, 3.61))
+    write_results(tmp_path, rows)
+    with pytest.raises(SystemExit) as stop:
+        main(["figure", "fig11", str(tmp_path)])
+    assert stop.value.code == 2 and "different A" in capsys.readouterr().err
+
+
 def test_reproduce_passes_its_settings_to_every_run(tmp_path, capsys):
     from frictional_fingers.cli import main
 

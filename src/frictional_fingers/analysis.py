@@ -128,6 +128,22 @@ def lambda_by_phi(rows: list[dict]) -> list[dict[str, float]]:
     return out
 
 
+def sweep_a_mm2(rows: list[dict]) -> float | None:
+    """The A (mm^2) of a sweep's finished runs, from their Lambda theory, or None
+    if the rows do not say; ValueError if the runs have different A."""
+    from .theory import chi
+
+    values = [(float(r["lambda_theory_mm"]) / (2.0 * chi(float(r["phi"])))) ** 2
+              for r in rows if r.get("status", "done") == "done"
+              and r.get("lambda_theory_mm") not in (None, "")]
+    if not values:
+        return None
+    if max(values) - min(values) > 1e-9 * max(values):
+        raise ValueError(f"the runs have different A ({min(values):.4g} to "
+                         f"{max(values):.4g} mm^2); Fig. 11 needs one")
+    return float(np.mean(values))
+
+
 def _resample(xy: np.ndarray, closed: bool, spacing: float) -> np.ndarray:
     """Points every ``spacing`` mm of arc length along the polyline xy[N, 2]."""
     pts = np.vstack([xy, xy[:1]]) if closed else xy

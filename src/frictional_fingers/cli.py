@@ -325,7 +325,7 @@ def _fig11(sweep_dir: Path, out: Path) -> dict[str, float]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .analysis import lambda_by_phi
+    from .analysis import lambda_by_phi, sweep_a_mm2
     from .plotting import figure_fig11
     from .sweep import read_results
 
@@ -337,7 +337,10 @@ def _fig11(sweep_dir: Path, out: Path) -> dict[str, float]:
     points = lambda_by_phi(rows)
     if len(points) < 2:
         raise UserError(f"{sweep_dir}: need finished runs at two or more phi values")
-    a_mm2 = Config.build().model.a_mm2
+    try:
+        a_mm2 = sweep_a_mm2(rows) or Config.build().model.a_mm2
+    except ValueError as err:
+        raise UserError(f"{sweep_dir}: {err}") from None
     fig, fit = figure_fig11(points, a_mm2)
     fig.savefig(out, dpi=150)
     plt.close(fig)
