@@ -146,11 +146,12 @@ def source_hash() -> str:
 
 
 SPACING_MM = 0.4  # numerics.node_spacing_mm of the profiled run (--spacing)
+PRESETS: list[str] = []  # config presets of the profiled run (--preset), under --spacing
 
 
 def prepare(steps: int) -> Simulation:
     Simulation(Config.build(**{"limits.max_steps": 200})).run()  # compile / load cache
-    sim = Simulation(Config.build(**{"numerics.node_spacing_mm": SPACING_MM}))
+    sim = Simulation(Config.build(preset=PRESETS, **{"numerics.node_spacing_mm": SPACING_MM}))
     sim.step(steps)
     return sim
 
@@ -701,7 +702,8 @@ def _child_nrt(steps: int) -> dict:
 def nrt_allocations(steps: int) -> dict:
     env = dict(os.environ, NUMBA_NRT_STATS="1")
     proc = subprocess.run([sys.executable, __file__, "--child-nrt", "--steps", str(steps),
-                           "--spacing", str(SPACING_MM)],
+                           "--spacing", str(SPACING_MM),
+                           *[a for name in PRESETS for a in ("--preset", name)]],
                           env=env, capture_output=True, text=True, timeout=600)
     if proc.returncode != 0:
         return {"error": (proc.stderr.strip().splitlines() or ["failed"])[-1]}
@@ -1093,10 +1095,14 @@ def main(argv=None) -> int:
                     "run_benchmarks.py chain-length set-up), in place, after --steps steps")
     ap.add_argument("--spacing", type=float, default=0.4, metavar="MM",
                     help="node spacing delta of the profiled run (grid and move scale with it)")
+    ap.add_argument("--preset", action="append", default=[], metavar="NAME",
+                    help="a config preset of the profiled run, e.g. fine (repeatable; "
+                    "give --spacing too, which overrides the preset's)")
     ap.add_argument("--child-nrt", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     global SPACING_MM
     SPACING_MM = args.spacing
+    PRESETS[:] = args.preset
     if args.child_nrt:
         print(json.dumps(_child_nrt(args.steps)))
         return 0

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from numba import njit
 
 from frictional_fingers import Config, Result, Simulation, __version__, simulate, stepper, theory
 from frictional_fingers.analysis import finger_tips, polygon_area, polygon_perimeter, self_crossings
@@ -247,6 +248,34 @@ def test_pick_is_the_exact_argmin_with_stale_links(phi):
         sim.step(5)
     # the test is only meaningful if the queue's top was often not the answer
     assert stale_tops > 10
+
+
+@njit
+def _keys_off(st):
+    """Queued mobile nodes whose link is current but whose key is not their
+    threshold: the queue takes such a key as exact, so there must be none."""
+    nf, ni = st[0], st[1]
+    off = 0
+    for node in range(ni.shape[0]):
+        if (ni[node, STATE] == MOBILE and ni[node, HPOS] >= 0
+                and stepper.link_is_current(st, node)
+                and stepper.node_key(st, node) != nf[node, KEY]):
+            off += 1
+    return off
+
+
+@pytest.mark.parametrize("overrides", [{}, {"numerics.deposit": "wedge_front"}])
+def test_a_current_link_comes_with_its_exact_key(overrides):
+    # The beads of a stretched front go to nodes beyond the moved stretch and
+    # may send one of them to a new link without its neighbourhood being
+    # re-evaluated; its key must follow (before the fix, 339 keys were off in
+    # the 2,207 steps of this run, and 56 in 5,000 steps of the default run).
+    sim = make(0.5, seed=0, **overrides)
+    off = 0
+    while sim.proceed and sim.steps < 3000:
+        sim.step(1)
+        off += _keys_off(sim._st)
+    assert sim.steps >= 1500 and off == 0
 
 
 def test_pick_with_no_mobile_node():

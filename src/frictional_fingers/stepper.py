@@ -255,9 +255,11 @@ def _bin(nx, ny, offstart):
 
 @njit(cache=True, inline="always")
 def search_link(st, node):
-    """Find the node's link from scratch; stagnate it if there is none."""
-    nf, ni, flags, offsets, offdist, prm, offstart = (st[0], st[1], st[8], st[9], st[10], st[11],
-                                                      st[14])
+    """Find the node's link from scratch and re-queue the node with its new
+    threshold (a current link must come with its exact key: the queue takes
+    such a key as exact); stagnate it if there is none."""
+    nf, ni, heap, cnt, flags, offsets, offdist, prm, offstart = (
+        st[0], st[1], st[2], st[4], st[8], st[9], st[10], st[11], st[14])
     nx, ny = nf[node, NX], nf[node, NY]
     b = _bin(nx, ny, offstart)
     lo, hi = offstart[b], offstart[b + 1]
@@ -268,6 +270,7 @@ def search_link(st, node):
         return False
     ni[node, LINK] = cell
     nf[node, DIST] = dist
+    heap_set(heap, nf, ni, cnt, C_HEAP, node, node_key(st, node))
     return True
 
 
@@ -299,8 +302,7 @@ def evaluate_node(st, node, geometry):
     elif link_is_current(st, node):  # same geometry: a link still free is still nearest
         heap_set(heap, nf, ni, cnt, C_HEAP, node, node_key(st, node))
         return
-    if search_link(st, node):
-        heap_set(heap, nf, ni, cnt, C_HEAP, node, node_key(st, node))
+    search_link(st, node)
 
 
 @kernel
@@ -327,15 +329,12 @@ def _turned_link(st, node, onx, ony):
 @njit(cache=True, inline="always")
 def _still_mobile(st, node):
     """Is ``node`` mobile now? Refreshes a stale link (raising its key)."""
-    nf, ni, heap, cnt = st[0], st[1], st[2], st[4]
+    ni = st[1]
     if ni[node, STATE] != MOBILE:
         return False
     if link_is_current(st, node):
         return True
-    if not search_link(st, node):
-        return False
-    heap_set(heap, nf, ni, cnt, C_HEAP, node, node_key(st, node))
-    return True
+    return search_link(st, node)
 
 
 @njit(cache=True, inline="always")
@@ -384,8 +383,7 @@ def _top_is_valid(st):
     nf, ni, heap, cnt = st[0], st[1], st[2], st[4]
     node = heap[0]
     if not link_is_current(st, node):
-        if search_link(st, node):
-            heap_set(heap, nf, ni, cnt, C_HEAP, node, node_key(st, node))
+        search_link(st, node)
         return -1
     if not _eligible(st, node):
         # a neighbour is stagnant for good: this node can only move again once
