@@ -513,11 +513,11 @@ def _deposit_in_wedge(st, node, m):
     """Put ``m`` (cell-area units) of beads into the free cells of the node's
     wedge within L_max and the link sector, nearest first (by distance from
     the centre of the node's cell, as the stencil is sorted); return the rest.
-    A node with a link (LINK >= 0) has its link distance found for its
-    present normal, and cells only fill, so no free cell of its sector is
-    nearer: the scan starts at the first stencil entry that can be that
-    far, which changes nothing but the time a thick front costs. (A moved
-    node has no link until it is re-evaluated.)
+    A node's link distance is found for its present normal (a moved node,
+    which has no link yet, gets it first), and cells only fill, so no free
+    cell of its sector is nearer: the scan starts at the first stencil entry
+    that can be that far, which changes nothing but the time a thick front
+    costs.
 
     The wedge is bounded by the lines that leave the points half-way to the
     two neighbours along their mean normals: the part of the front that the
@@ -537,9 +537,11 @@ def _deposit_in_wedge(st, node, m):
     bx, by, bex, bey = _wedge_edge(st, node, nxt, prev)
     x, y, ux, uy = nf[node, X], nf[node, Y], nf[node, NX], nf[node, NY]
     dg, lmax, cos_half = prm[P_GRID], prm[P_LMAX], prm[P_COS_HALF]
-    if st[12][I_DEPOSIT] == TO_WEDGE_FRONT:
-        if not link_is_current(st, node) and not search_link(st, node):
-            return m  # no link left: the node is stagnant, the caller passes m on
+    wedge_front = st[12][I_DEPOSIT] == TO_WEDGE_FRONT
+    if ((wedge_front or ni[node, LINK] < 0) and not link_is_current(st, node)
+            and not search_link(st, node)):
+        return m  # no link left: the node is stagnant, the caller passes m on
+    if wedge_front:
         lmax = min(lmax, nf[node, DIST] + dg)
     ny, nx = flags.shape
     ci = int(np.floor(x / dg))
@@ -548,9 +550,8 @@ def _deposit_in_wedge(st, node, m):
     b = _bin(ux, uy, offstart)
     # entries nearer than this (centre distance + slack < link distance) are
     # full or outside the sector; the margin keeps rounding ties in the scan
-    near = nf[node, DIST] if ni[node, LINK] >= 0 else 0.0
     lo, hi = offstart[b], offstart[b + 1]
-    skip = (near - slack) / dg - 1e-9
+    skip = (nf[node, DIST] - slack) / dg - 1e-9
     while lo < hi:
         mid = (lo + hi) // 2
         if offdist[mid] < skip:
