@@ -93,6 +93,20 @@ def test_dotted_overrides():
         Config.build(**{"phi.x": 1})
 
 
+def test_mobile_nodes_default_odd_and_as_written():
+    c = Config.build()
+    assert (c.numerics.mobile_nodes, c.numerics.segment_nodes) == (5, 7)
+    with pytest.raises(ConfigError, match="numerics.mobile_nodes = 4: must be odd"):
+        Config.build(**{"numerics.mobile_nodes": 4})
+    # a run recorded before the key existed moved only whole mobile segments
+    old = Config.build(**{"numerics.segment_nodes": 9}).to_toml().replace(
+        "mobile_nodes = 5\n", "")
+    assert "mobile_nodes" not in old
+    assert Config.from_written(old).numerics.mobile_nodes == 9
+    assert Config.from_toml(old).numerics.mobile_nodes == 5  # a user's file: the default
+    assert Config.from_written(c.to_toml()) == c
+
+
 def test_presets_sit_between_the_file_and_the_overrides():
     from frictional_fingers.config import PRESETS
 

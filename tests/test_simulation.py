@@ -63,6 +63,24 @@ def test_mass_is_conserved(phi, initial_beads):
     assert np.all((sim.air_fraction >= 0.0) & (sim.air_fraction <= 1.0))
 
 
+@pytest.mark.parametrize("mobile", [1, 5])
+def test_stagnant_nodes_moved_along_keep_mass_and_the_count(mobile):
+    # With fewer mobile nodes required than the segment moves, a move may take
+    # stagnant nodes along: they are replaced by new nodes, their beads go to
+    # the mobile ones, and the stagnant count follows.
+    sim = make(0.5, seed=2, **{"numerics.mobile_nodes": mobile})
+    dragged = 0
+    nf, ni = sim._st[IX["nf"]], sim._st[IX["ni"]]
+    while sim.proceed and sim.steps < 2500:
+        stagnant = sim.node_ids[sim.node_state == STAGNANT]
+        where = nf[stagnant, X].copy()
+        sim.step(1)
+        dragged += int(np.sum((ni[stagnant, STATE] != STAGNANT) | (nf[stagnant, X] != where)))
+        assert sim.n_stagnant == int(np.sum(sim.node_state == STAGNANT))
+    assert dragged >= 5, dragged  # measured 11 with mobile_nodes = 5, 40 with 1
+    assert sim.mass_mm2 == pytest.approx(sim.mass_initial, rel=MASS_RTOL)
+
+
 def test_removed_initial_beads_lowers_the_mass():
     front = make(0.3, **{"domain.initial_beads": "front"})
     removed = make(0.3, **{"domain.initial_beads": "removed"})
@@ -156,11 +174,12 @@ def copy_state(st):
 
 def exact_argmin(st):
     """Brute force on a copy: re-evaluate every mobile node from scratch
-    (geometry, link, key), then the min (key, id) over nodes whose whole
-    moving segment is mobile. Returns ((key, node), re-evaluated state)."""
+    (geometry, link, key), then the min (key, id) over nodes whose middle
+    ``numerics.mobile_nodes`` of the moving segment are mobile. Returns
+    ((key, node), re-evaluated state)."""
     st = copy_state(st)
     nf, ni, cnt = st[IX["nf"]], st[IX["ni"]], st[IX["cnt"]]
-    h = st[IX["iprm"]][stepper.I_HALF]
+    h = st[IX["iprm"]][stepper.I_MOBILE_HALF]
     ids = chain_order(ni, int(cnt[stepper.C_HEAD]))
     for node in ids:
         stepper.evaluate_node(st, node, True)  # no-op unless mobile
@@ -219,9 +238,11 @@ def perturb(st, rng, dg):
         flags[near] |= COMPACT
 
 
-@pytest.mark.parametrize("mode", ["per_move", "per_node"])
-def test_pick_is_the_exact_argmin(mode):
-    sim = make(0.3, seed=3, **{"numerics.thickness_noise_mode": mode})
+@pytest.mark.parametrize("mode, mobile", [("per_move", 5), ("per_node", 5), ("per_node", 7),
+                                          ("per_node", 1)])
+def test_pick_is_the_exact_argmin(mode, mobile):
+    sim = make(0.3, seed=3, **{"numerics.thickness_noise_mode": mode,
+                               "numerics.mobile_nodes": mobile})
     sim.step(200)
     for _ in range(200):
         node, key = check_pick(sim._st)
@@ -230,13 +251,13 @@ def test_pick_is_the_exact_argmin(mode):
     assert sim.steps == 400
 
 
-@pytest.mark.parametrize("phi", [0.3, 0.5])
-def test_pick_is_the_exact_argmin_with_stale_links(phi):
+@pytest.mark.parametrize("phi, mobile", [(0.3, 5), (0.5, 5), (0.5, 7)])
+def test_pick_is_the_exact_argmin_with_stale_links(phi, mobile):
     # In a plain run a node's link rarely goes stale (the nodes near a move
     # are re-evaluated anyway), so fill cells by hand as deposits would and
     # check the lazy refresh still finds the argmin.
     rng = np.random.default_rng(11)
-    sim = make(phi, seed=4)
+    sim = make(phi, seed=4, **{"numerics.mobile_nodes": mobile})
     sim.step(300)
     stale_tops = 0
     for _ in range(60):

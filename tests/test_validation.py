@@ -45,6 +45,24 @@ def test_fitted_slope_within_10_percent_of_paper(fig11):
     assert abs(slope / paper - 1) < 0.10, slope
 
 
+def test_a_flat_front_at_phi_043_breaks_up_unless_all_seven_must_be_mobile():
+    """Line drainage at phi = 0.43 (60 x 60 mm, 3 seeds): with the middle five
+    nodes of a segment required mobile (the default) the front breaks up into
+    fingers that reach the far side (Lambda 3.84-3.88 mm, theory 3.85); with
+    all seven, as the paper's text says, every crest narrower than 7 delta
+    (2.8 mm) is frozen and all three runs stop as a flat, stagnant front
+    (docs/validation.md section 5)."""
+    line = {"domain.geometry": "line", "domain.width_mm": 60.0, "domain.height_mm": 60.0}
+    for mobile, stop in ((5, "edge"), (7, "all_stagnant")):
+        runs = [simulate(Config.build(phi=0.43, seed=run_seed(0, k), **line,
+                                      **{"numerics.mobile_nodes": mobile})).summary
+                for k in range(SEEDS)]
+        assert [r["stop_reason"] for r in runs] == [stop] * SEEDS, (mobile, runs)
+        if stop == "edge":
+            for r in runs:
+                assert abs(r["lambda_mm"] / characteristic_length(0.43) - 1) < 0.20
+
+
 FINE = {"numerics.node_spacing_mm": 0.2}  # delta halved; grid, move and L noise scale with it
 
 
@@ -71,13 +89,14 @@ def test_at_half_the_spacing_lambda_stays_within_20_percent(fine, phi):
 
 
 @pytest.mark.slow
-def test_at_half_the_spacing_every_phi_05_disc_grows_branched_fingers(fine):
-    """At 0.4 mm two of these three seeds stop as a disc whose front reached
-    L_max (finger tips 3, 4, 1). With the move's width halved against the tip
-    (docs/validation.md section 5) all three reach the edge with at least four
-    tips (measured 5, 5, 8)."""
-    assert [s["stop_reason"] for s in fine[0.5]] == ["edge"] * SEEDS
-    assert min(s["finger_tips"] for s in fine[0.5]) >= 4, [s["finger_tips"] for s in fine[0.5]]
+def test_the_fine_preset_grows_branched_fingers_at_phi_05():
+    """The ``fine`` preset (docs/validation.md section 5): all three
+    reproduction seeds at phi = 0.5 reach the edge with at least four finger
+    tips (measured 5, 9, 6); at the defaults they grow 2, 3 and 3."""
+    runs = [simulate(Config.build(preset="fine", phi=0.5, seed=run_seed(0, k))).summary
+            for k in range(SEEDS)]
+    assert [s["stop_reason"] for s in runs] == ["edge"] * SEEDS
+    assert min(s["finger_tips"] for s in runs) >= 4, [s["finger_tips"] for s in runs]
 
 
 @pytest.mark.slow

@@ -32,10 +32,11 @@ PRESETS: dict[str, dict[str, Any]] = {
     # the cell of the paper's section II: 20 cm across, 30 cm long, inlet on a short side
     "experiment": {"domain.width_mm": 200.0, "domain.height_mm": 300.0},
     # half the paper's node spacing (grid, move and L noise halve with it), the bead
-    # noise kept 13 mm wide, the stretched front passed on from 1.2 mm of chain: the
-    # reading whose fronts branch (docs/validation.md, section 5)
+    # noise kept 13 mm wide, the stretched front passed on from 1.2 mm of chain, and the
+    # whole segment (1.2 mm) mobile as in the paper: the reading whose central
+    # injections branch most (docs/validation.md, section 5)
     "fine": {"numerics.node_spacing_mm": 0.2, "noise.correlation_cells": 100,
-             "numerics.stretch_start_mm": 1.2},
+             "numerics.stretch_start_mm": 1.2, "numerics.mobile_nodes": 7},
 }
 
 
@@ -99,6 +100,10 @@ class Numerics(_Section):
         "move", description="length in Eq. 7's stretch 1 + kappa_bar * length"
     )
     segment_nodes: int = Field(7, ge=3, le=15, description="moving nodes per step (odd)")
+    mobile_nodes: int = Field(
+        5, ge=1, le=15, description="nodes at the middle of the moving segment that must be "
+        "mobile for it to move (odd; segment_nodes or more: all, the paper's rule)"
+    )
     curvature_neighbours: int = Field(4, ge=2, le=10, description="spline neighbours per side")
     sector_deg: float = Field(90.0, gt=0, le=360, description="opening of the link sector, deg")
     max_thickness_mm: float | None = Field(None, gt=0, description="link range L_max (Lambda)")
@@ -124,11 +129,13 @@ class Numerics(_Section):
     )
 
     @model_validator(mode="after")
-    def _odd_segment(self) -> Numerics:
+    def _odd_counts(self) -> Numerics:
         if self.segment_nodes % 2 == 0:
             raise ValueError(
                 f"numerics.segment_nodes = {self.segment_nodes}: must be odd, 3 to 15"
             )
+        if self.mobile_nodes % 2 == 0:
+            raise ValueError(f"numerics.mobile_nodes = {self.mobile_nodes}: must be odd, 1 to 15")
         return self
 
     @property
@@ -266,6 +273,23 @@ class Config(_Section):
         except tomllib.TOMLDecodeError as err:
             raise ConfigError(f"config file is not valid TOML: {err}") from None
         return cls.build(data, preset=preset, **overrides)
+
+    @classmethod
+    def from_written(cls, text: str) -> Config:
+        """The config of a run as a run file or run directory recorded it (TOML).
+
+        A key added to the package since then gets the value the run had, not
+        the new default: ``numerics.mobile_nodes`` (default 5 since version
+        0.2) was the whole segment before it existed.
+        """
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"config file is not valid TOML: {err}") from None
+        numerics = data.get("numerics")
+        if isinstance(numerics, dict) and "mobile_nodes" not in numerics:
+            numerics["mobile_nodes"] = numerics.get("segment_nodes", 7)
+        return cls.build(data)
 
 
 

@@ -63,10 +63,11 @@ class Simulation:
         if _state is None:
             _state = self._initial_state()
         names = STATE_ARRAYS
-        if len(_state["prm"]) < S.N_PRM:  # a checkpoint from before a parameter was added
-            prm = self._float_params()
-            prm[:len(_state["prm"])] = _state["prm"]
-            _state = {**_state, "prm": prm}
+        for key, params in (("prm", self._float_params), ("iprm", self._int_params)):
+            full = params()
+            if len(_state[key]) < len(full):  # a checkpoint from before a parameter was
+                full[:len(_state[key])] = _state[key]  # added: the config's value for it
+                _state = {**_state, key: full}
         self._st = tuple(_state[k] for k in names) + stepper.scratch()
         self.rng_state = self._st[names.index("rng")]
         self.mass_initial = float(_state["mass_initial"])
@@ -185,6 +186,7 @@ class Simulation:
         num = self.config.numerics
         p = np.zeros(S.N_IPRM, np.int64)
         p[S.I_HALF] = num.segment_nodes // 2
+        p[S.I_MOBILE_HALF] = min(num.mobile_nodes, num.segment_nodes) // 2
         p[S.I_CURVE] = num.curvature_neighbours
         p[S.I_LAW] = LAWS[self.config.model.yield_law]
         p[S.I_NOISE_MODE] = stepper.NOISE_MODES[num.thickness_noise_mode]
@@ -336,7 +338,8 @@ class Simulation:
 
     @property
     def n_stagnant(self) -> int:
-        """Stagnant nodes (they never move again, so they are never freed)."""
+        """Stagnant nodes in the chain (one moved along with a mobile segment, see
+        ``numerics.mobile_nodes``, is replaced by a new node)."""
         return int(self._st[4][S.C_STAGNANT])
 
     @property

@@ -67,9 +67,11 @@ from .spline import curvature_with, evaluate, solve_second_derivatives
  P_STRETCH_START) = range(17)
 N_PRM = 17  # P_STRETCH_START: 0 = unset (checkpoints of 16 entries predate it)
 # integer parameters
-I_HALF, I_CURVE, I_LAW, I_NOISE_MODE, I_MAX_NEW, I_STOP_WALLS, I_DEPOSIT, I_PINNED = range(8)
-N_IPRM = 8  # I_STOP_WALLS: bit w set if reaching wall w ends the run; I_PINNED: 1 if the
-# end nodes of an open chain stay where they are
+(I_HALF, I_CURVE, I_LAW, I_NOISE_MODE, I_MAX_NEW, I_STOP_WALLS, I_DEPOSIT, I_PINNED,
+ I_MOBILE_HALF) = range(9)
+N_IPRM = 9  # I_STOP_WALLS: bit w set if reaching wall w ends the run; I_PINNED: 1 if the
+# end nodes of an open chain stay where they are; I_MOBILE_HALF: the nodes on each side
+# of the centre that must be mobile for a segment to move (checkpoints of 8 predate it)
 # when the thickness noise is drawn
 PER_NODE, PER_MOVE, PER_EVALUATION, PER_UPDATE = 0, 1, 2, 3
 NOISE_MODES = {"per_node": PER_NODE, "per_move": PER_MOVE, "per_evaluation": PER_EVALUATION,
@@ -339,16 +341,17 @@ def _still_mobile(st, node):
 
 @njit(cache=True, inline="always")
 def _eligible(st, node):
-    """Whole moving segment (node and I_HALF neighbours each side) mobile?
+    """Are the node and its I_MOBILE_HALF neighbours on each side mobile (the
+    paper: the whole moving segment, I_HALF on each side)?
 
     With pinned end nodes, no segment whose target spline reaches an end of
     the chain (I_HALF + BOUNDARY nodes each side) may move.
     """
-    ni, flags, h = st[1], st[8], st[12][I_HALF]
+    ni, flags, h = st[1], st[8], st[12][I_MOBILE_HALF]
     if st[12][I_PINNED]:
         p = node
         q = node
-        for _ in range(h + BOUNDARY):
+        for _ in range(st[12][I_HALF] + BOUNDARY):
             p = ni[p, PREV] if p >= 0 else -1
             q = ni[q, NEXT] if q >= 0 else -1
             if p < 0 or q < 0:
@@ -958,6 +961,9 @@ def _replace(st, moving, n_moving, wx, wy, first, n, before, after):
     """
     nf, ni, heap, free, cnt, iprm, rng = st[0], st[1], st[2], st[3], st[4], st[12], st[13]
     ids = st[16][WI_IDS, :n]
+    for j in range(n_moving):  # a stagnant node moved along is replaced by a new one
+        if ni[moving[j], STATE] == STAGNANT:
+            cnt[C_STAGNANT] -= 1
     for j in range(n):
         if j < n_moving:
             ids[j] = moving[j]
@@ -1092,7 +1098,10 @@ def step(st):
     thick = 0.0  # mean front thickness of the moving nodes (read before they move), mm
     if stretch:
         for r in range(n_moving):
-            thick += st[0][moving[r], DIST] / n_moving
+            # a stagnant node (moved along when I_MOBILE_HALF < I_HALF) has no
+            # free cell within L_max: its front is at least that thick
+            mobile = ni[moving[r], STATE] == MOBILE
+            thick += (st[0][moving[r], DIST] if mobile else prm[P_LMAX]) / n_moving
     _replace(st, moving, n_moving, wx, wy, first, n, before, after)
     ids = wi[WI_IDS, :n]
     for j in range(n):

@@ -336,7 +336,7 @@ def open_run(path: str | os.PathLike) -> RunData:
     except (OSError, KeyError) as err:
         raise RunFileError(f"{path}: damaged run file: {err}") from None
     try:
-        config = Config.from_toml(attrs["config"])
+        config = Config.from_written(attrs["config"])
     except ConfigError as err:
         raise RunFileError(f"{path}: stored config is invalid: {err}") from None
     return RunData(path, config, attrs, data, info)

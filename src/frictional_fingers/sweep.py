@@ -104,7 +104,7 @@ def _existing(out: Path, config: Config) -> tuple[str, dict[str, Any] | None]:
     from .storage import RunFileError, open_run
 
     try:
-        stored = Config.from_toml((out / "config.toml").read_text())
+        stored = Config.from_written((out / "config.toml").read_text())
         if stored != config:
             return "new", None
         data = open_run(out)
