@@ -600,16 +600,18 @@ def test_stretched_front_from_a_physical_distance():
 
 
 def test_a_checkpoint_from_before_a_new_parameter_resumes():
-    """Checkpoints written before P_STRETCH_START was added hold 16 float
-    parameters; they resume with the config's value for the new one and
-    continue bit for bit."""
-    cfg = Config.build(phi=0.3, seed=4, **TINY)
+    """Checkpoints written before P_STRETCH_START and I_MOBILE_HALF were added
+    hold 16 float and 8 integer parameters; they resume with the config's
+    values for the new ones (a run file's config gives the whole segment for
+    mobile_nodes, Config.from_written) and continue bit for bit."""
+    cfg = Config.build(phi=0.3, seed=4, **TINY, **{"numerics.mobile_nodes": 7})
     sim = Simulation(cfg)
     sim.step(300)
     state = sim.state()
-    old = {**state, "prm": state["prm"][:16].copy()}
+    old = {**state, "prm": state["prm"][:16].copy(), "iprm": state["iprm"][:8].copy()}
     a, b = Simulation.from_state(cfg, state), Simulation.from_state(cfg, old)
-    assert len(b._st[IX["prm"]]) == stepper.N_PRM
+    assert len(b._st[IX["prm"]]) == stepper.N_PRM and len(b._st[IX["iprm"]]) == stepper.N_IPRM
+    assert b._st[IX["iprm"]][stepper.I_MOBILE_HALF] == 3
     a.step(500)
     b.step(500)
     np.testing.assert_array_equal(a.chain_xy, b.chain_xy)
