@@ -62,7 +62,7 @@ def test_nozzle_ends_slide_along_the_inlet_wall():
     assert now[0] > start[0] + 1.0 and now[1] < start[1] - 1.0  # both ends moved outward
 
 
-@pytest.mark.parametrize("phi, least, measured", [(0.2, 0.9, 1.06), (0.43, 0.75, 0.86)])
+@pytest.mark.parametrize("phi, least, measured", [(0.2, 0.9, 0.99), (0.43, 0.75, 0.85)])
 def test_a_noise_free_half_disc_stays_a_half_disc(phi, least, measured):
     """With the wall a mirror, a noise-free half-disc at the nozzle grows like
     half of a noise-free disc, which stays round (radius spread 0.1 mm at

@@ -633,7 +633,7 @@ def test_tips_thinner_than_sides_as_eq8_says():
     """A steady finger's side is marginal (paper Eq. 8): L_s = A / R + L_t, so
     L_t / L_s = 0.50 at phi = 0.3. Beads pushed along the normals with the
     stretched front passed to the sides (the defaults) come within 20 % of it
-    (measured 0.553 at seed 0; 0.588, 0.561 at seeds 1, 2); without the
+    (measured 0.556 at seed 0; 0.576, 0.560 at seeds 1, 2); without the
     stretch the tips are thicker (0.753), and with beads given to the link
     (nearest free cell within 45 degrees) the front evens out (0.794)."""
     expected = theory.tip_thickness(0.3) / (
