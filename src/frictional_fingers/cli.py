@@ -17,7 +17,7 @@ from .config import PRESETS, Config, ConfigError
 preset_option = click.option(
     "--preset", "presets", multiple=True, type=click.Choice(sorted(PRESETS)),
     help="named settings, repeatable: experiment (the paper's 200 x 300 mm cell), "
-         "fine (half the node spacing: the fronts branch)")
+         "fine (half the node spacing: central injections branch)")
 
 
 # for the duration estimate of a sweep: one core runs the default case at about

@@ -268,11 +268,7 @@ class Config(_Section):
     @classmethod
     def from_toml(cls, text: str, *, preset: PresetNames = None,
                   **overrides: Any) -> Config:
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as err:
-            raise ConfigError(f"config file is not valid TOML: {err}") from None
-        return cls.build(data, preset=preset, **overrides)
+        return cls.build(_parse_toml(text), preset=preset, **overrides)
 
     @classmethod
     def from_written(cls, text: str) -> Config:
@@ -282,14 +278,18 @@ class Config(_Section):
         the new default: ``numerics.mobile_nodes`` (default 5 since version
         0.2) was the whole segment before it existed.
         """
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as err:
-            raise ConfigError(f"config file is not valid TOML: {err}") from None
-        numerics = data.get("numerics")
+        data = _parse_toml(text)
+        numerics = data.setdefault("numerics", {})
         if isinstance(numerics, dict) and "mobile_nodes" not in numerics:
             numerics["mobile_nodes"] = numerics.get("segment_nodes", 7)
         return cls.build(data)
+
+
+def _parse_toml(text: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"config file is not valid TOML: {err}") from None
 
 
 
