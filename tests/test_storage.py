@@ -103,6 +103,25 @@ def test_resume_from_checkpoints_is_bit_identical(tmp_path, stops):
     assert np.array_equal(resumed.rng_state, whole.rng_state)
 
 
+def test_a_run_recorded_before_mobile_nodes_keeps_the_whole_segment(tmp_path):
+    """Version 0.1 moved only wholly mobile segments and wrote no
+    numerics.mobile_nodes: its run files and sweep directories read back with
+    the whole segment (7), not the new default (5), so a sweep started then
+    is not taken as finished by the new defaults."""
+    from frictional_fingers.sweep import _existing
+
+    old = small(**{"numerics.mobile_nodes": 7, "limits.max_steps": 200})
+    run_to_directory(old, tmp_path)
+    with h5py.File(tmp_path / "run.h5", "r+") as f:
+        f.attrs["config"] = f.attrs["config"].replace("mobile_nodes = 7\n", "")
+    toml = (tmp_path / "config.toml").read_text()
+    (tmp_path / "config.toml").write_text(toml.replace("mobile_nodes = 7\n", ""))
+    assert "mobile_nodes" not in (tmp_path / "config.toml").read_text()
+    assert open_run(tmp_path).config == old
+    assert _existing(tmp_path, old)[0] == "finished"
+    assert _existing(tmp_path, old.replace(**{"numerics.mobile_nodes": 5}))[0] == "new"
+
+
 SCRIPT = """
 import sys
 from pathlib import Path
