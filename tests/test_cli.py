@@ -113,6 +113,13 @@ def test_preset_under_set_and_options(tmp_path, capsys):
     assert code == 2 and "--preset" in err and "fine" in err
 
 
+def test_config_prints_a_preset(capsys):
+    code, out, _ = run_cli(["config", "--preset", "fine"], capsys)
+    from frictional_fingers import Config
+
+    assert code == 0 and Config.from_toml(out) == Config.build(preset="fine")
+
+
 def test_fig9_reuses_a_run_only_of_the_same_config(tmp_path):
     from frictional_fingers import Config, runner
     from frictional_fingers.cli import _finished_with

@@ -21,7 +21,8 @@ preset_option = click.option(
 
 
 # for the duration estimate of a sweep: one core runs the default case at about
-# 44,000 steps/s (benchmarks/run_benchmarks.py); 30,000 leaves room for output
+# 67,000 steps/s (benchmarks/run_benchmarks.py); 30,000 leaves room for output and
+# for the slower steps of a fine node spacing (30,000-40,000 steps/s at 0.2 mm)
 ESTIMATE_STEPS_PER_S = 30_000.0
 
 
@@ -500,6 +501,8 @@ def _float_list(text: str, option: str) -> list[float]:
 
 
 @cli.command("config")
-def show_config() -> None:
-    """Print the full default configuration as TOML (a starting point for --config)."""
-    click.echo(Config.build().to_toml(), nl=False)
+@preset_option
+def show_config(presets: tuple[str, ...]) -> None:
+    """Print the full default configuration (or a preset's) as TOML: a starting
+    point for --config."""
+    click.echo(Config.build(preset=presets).to_toml(), nl=False)
