@@ -49,8 +49,8 @@ def test_a_flat_front_at_phi_043_breaks_up_unless_all_seven_must_be_mobile():
     """Line drainage at phi = 0.43 (60 x 60 mm, 3 seeds): with the middle five
     nodes of a segment required mobile (the default) the front breaks up into
     fingers that reach the far side (Lambda 3.84-3.88 mm, theory 3.85); with
-    all seven, as the paper's text says, every crest narrower than 7 delta
-    (2.8 mm) is frozen and all three runs stop as a flat, stagnant front
+    all seven, as the paper's text says, every crest narrower than seven nodes
+    (2.4 mm between the outer ones) is frozen and all three runs stop as a flat, stagnant front
     (docs/validation.md section 5)."""
     line = {"domain.geometry": "line", "domain.width_mm": 60.0, "domain.height_mm": 60.0}
     for mobile, stop in ((5, "edge"), (7, "all_stagnant")):
