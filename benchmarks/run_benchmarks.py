@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/run_benchmarks.py            # full run, ~75 s
     .venv/bin/python benchmarks/run_benchmarks.py --quick    # smoke check, < 1 min
     .venv/bin/python benchmarks/run_benchmarks.py --json bench.json
+    .venv/bin/python benchmarks/run_benchmarks.py --quick --preset fine --sizes 1000
 
 Three measurements (see benchmarks/README.md for what each number means):
 
@@ -146,13 +147,16 @@ LONG_RUN_S = 20.0  # a default run longer than this is not repeated
 QUICK_CAP = 50_000  # --quick caps the default run (normally ~19,500 steps) at this
 
 
-def bench_default(repeats: int, max_steps: int | None = None) -> dict:
-    """The default run, ``repeats`` times (once if it takes over LONG_RUN_S);
-    ``max_steps`` caps it (--quick: a safety cap far above its normal length)."""
+def bench_default(repeats: int, max_steps: int | None = None,
+                  presets: tuple[str, ...] = ()) -> dict:
+    """The default run (with ``presets``), ``repeats`` times (once if it takes
+    over LONG_RUN_S); ``max_steps`` caps it (--quick: a safety cap far above
+    its normal length)."""
     from frictional_fingers import Config, Simulation
 
     warm = _warm_up()
-    cfg = Config.build(**({"limits.max_steps": max_steps} if max_steps else {}))
+    cfg = Config.build(preset=presets,
+                       **({"limits.max_steps": max_steps} if max_steps else {}))
     runs = []
     for _ in range(repeats):
         if runs and runs[-1]["run_s"] > LONG_RUN_S:
@@ -313,7 +317,9 @@ def bench_chain(sizes, noise: float, warm_steps: int, steps: int, blocks: int) -
 
 def _table(results: dict) -> str:
     d, c, rows = results["default"], results.get("cold", {}), results["chain"]
-    lines = ["", "== default run (Config.build(): phi 0.3, 100 x 100 mm) =="]
+    presets = results["params"].get("presets") or ()
+    lines = ["", f"== default run (Config.build({'preset=' + repr(presets) if presets else ''})"
+             ": phi 0.3, 100 x 100 mm) =="]
     cap = f"; capped at {d['max_steps_cap']} steps" if d.get("max_steps_cap") else ""
     lines.append(f"  steps              {d['steps']:>10d}   (stop: {d['stop_reason']}, "
                  f"{d['final_nodes']} nodes at the end{cap})")
@@ -371,6 +377,9 @@ def main(argv=None) -> int:
                     "(default 4; quick: 2)")
     ap.add_argument("--warm-steps", type=int, default=2000,
                     help="untimed steps before the timed blocks (default 2000)")
+    ap.add_argument("--preset", action="append", default=[], metavar="NAME",
+                    help="a config preset for the default run, e.g. fine (repeatable; the "
+                    "cold and chain-length runs keep the defaults)")
     ap.add_argument("--child-chain", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
 
@@ -386,10 +395,11 @@ def main(argv=None) -> int:
     t_start = time.perf_counter()
     results: dict = {"machine": _machine(), "quick": args.quick,
                      "params": {"sizes": sizes, "noise": args.noise, "steps": steps,
-                                "blocks": blocks, "warm_steps": args.warm_steps}}
+                                "blocks": blocks, "warm_steps": args.warm_steps,
+                                "presets": tuple(args.preset)}}
     print("default run (warm) ...", flush=True)
     cap = QUICK_CAP if args.quick else None
-    results["default"] = bench_default(1 if args.quick else 5, cap)
+    results["default"] = bench_default(1 if args.quick else 5, cap, tuple(args.preset))
     print("default run (cold, fresh interpreter) ...", flush=True)
     results["cold"] = bench_cold(1 if args.quick else 3, cap)
     print("cost per step versus chain length ...", flush=True)
