@@ -405,6 +405,10 @@ def test_max_steps_zero_means_no_limit():
         {"numerics.segment_nodes": 3, "numerics.sector_deg": 180.0},
         {"numerics.segment_nodes": 9, "numerics.curvature_neighbours": 6},
         {"numerics.max_thickness_mm": 2.0, "phi": 0.2},
+        {"numerics.mobile_nodes": 1, "phi": 0.5},
+        {"numerics.mobile_nodes": 7},
+        {"numerics.mobile_nodes": 3, "numerics.thickness_noise_mode": "per_evaluation",
+         "phi": 0.5},
     ],
     ids=lambda o: ",".join(f"{k.split('.')[-1]}={v}" for k, v in o.items()),
 )
@@ -465,8 +469,9 @@ def test_wedge_deposit_fills_the_strip_ahead_nearest_first(from_link):
     """A straight front (line geometry, no noise): a node's beads go to the
     free cells straight ahead of it, between the mid-points to its
     neighbours, nearest first, exactly as much as it was given; the same
-    whether the scan starts at the node's link distance (a lower bound of
-    its free cells) or, with no link, at the node."""
+    whether the node has its link (the scan starts at the link distance, a
+    lower bound of its free cells) or, as a moved node, none yet (it finds
+    it first)."""
     sim = make(0.3, seed=2, **{"domain.geometry": "line", "noise.amplitude": 0.0,
                                "numerics.thickness_noise": 0.0})
     st = sim._st
@@ -480,8 +485,9 @@ def test_wedge_deposit_fills_the_strip_ahead_nearest_first(from_link):
     ni = st[IX["ni"]]
     assert ni[node, LINK] >= 0 and nf[node, stepper.DIST] > 0.5
     if not from_link:
-        ni[node, LINK] = -1  # as for a moved node: the scan starts at the node
+        ni[node, LINK] = -1  # as for a moved node
     rest = stepper._deposit_in_wedge(st, node, mass)
+    assert ni[node, LINK] >= 0  # found before the scan
     assert rest == 0.0
     changed = np.flatnonzero(conc.ravel() != before.ravel())
     np.testing.assert_array_equal(np.sort(changed), np.sort(expected[:4]))
