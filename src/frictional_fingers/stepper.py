@@ -260,8 +260,18 @@ def search_link(st, node):
     """Find the node's link from scratch and re-queue the node with its new
     threshold (a current link must come with its exact key: the queue takes
     such a key as exact); stagnate it if there is none."""
-    nf, ni, heap, cnt, flags, offsets, offdist, prm, offstart = (
-        st[0], st[1], st[2], st[4], st[8], st[9], st[10], st[11], st[14])
+    if not _find_link(st, node):
+        return False
+    heap_set(st[2], st[0], st[1], st[4], C_HEAP, node, node_key(st, node))
+    return True
+
+
+@njit(cache=True, inline="always")
+def _find_link(st, node):
+    """Find and store the node's link, without re-queueing it (only for a node
+    re-queued later in the same step); stagnate it if there is none."""
+    nf, ni, flags, offsets, offdist, prm, offstart = (st[0], st[1], st[8], st[9], st[10], st[11],
+                                                      st[14])
     nx, ny = nf[node, NX], nf[node, NY]
     b = _bin(nx, ny, offstart)
     lo, hi = offstart[b], offstart[b + 1]
@@ -272,7 +282,6 @@ def search_link(st, node):
         return False
     ni[node, LINK] = cell
     nf[node, DIST] = dist
-    heap_set(heap, nf, ni, cnt, C_HEAP, node, node_key(st, node))
     return True
 
 
@@ -541,9 +550,11 @@ def _deposit_in_wedge(st, node, m):
     x, y, ux, uy = nf[node, X], nf[node, Y], nf[node, NX], nf[node, NY]
     dg, lmax, cos_half = prm[P_GRID], prm[P_LMAX], prm[P_COS_HALF]
     wedge_front = st[12][I_DEPOSIT] == TO_WEDGE_FRONT
-    if ((wedge_front or ni[node, LINK] < 0) and not link_is_current(st, node)
-            and not search_link(st, node)):
-        return m  # no link left: the node is stagnant, the caller passes m on
+    if ni[node, LINK] < 0:  # a moved node: the end of its step re-queues it
+        if not _find_link(st, node):
+            return m  # no link: the node is stagnant, the caller passes m on
+    elif wedge_front and not link_is_current(st, node) and not search_link(st, node):
+        return m
     if wedge_front:
         lmax = min(lmax, nf[node, DIST] + dg)
     ny, nx = flags.shape
