@@ -4,6 +4,7 @@
     .venv/bin/python benchmarks/run_benchmarks.py --quick    # smoke check, < 1 min
     .venv/bin/python benchmarks/run_benchmarks.py --json bench.json
     .venv/bin/python benchmarks/run_benchmarks.py --quick --preset fine --sizes 1000
+    .venv/bin/python benchmarks/run_benchmarks.py --quick --sizes 1000 --set numerics.front_stretch=false
 
 Three measurements (see benchmarks/README.md for what each number means):
 
@@ -139,6 +140,12 @@ def chain_cells(nodes: int, spacing: float = 0.4) -> int:
     return n * n
 
 
+def _preset_arg(presets: tuple[str, ...]) -> dict:
+    """``preset=`` only if one is asked for (so the script also runs on
+    versions before presets existed)."""
+    return {"preset": presets} if presets else {}
+
+
 # --------------------------------------------------------------------------
 # 1. the default run, warm
 
@@ -148,14 +155,14 @@ QUICK_CAP = 50_000  # --quick caps the default run (normally ~19,500 steps) at t
 
 
 def bench_default(repeats: int, max_steps: int | None = None,
-                  presets: tuple[str, ...] = ()) -> dict:
-    """The default run (with ``presets``), ``repeats`` times (once if it takes
-    over LONG_RUN_S); ``max_steps`` caps it (--quick: a safety cap far above
-    its normal length)."""
+                  presets: tuple[str, ...] = (), settings: dict | None = None) -> dict:
+    """The default run (with ``presets``, then the dotted-key ``settings``),
+    ``repeats`` times (once if it takes over LONG_RUN_S); ``max_steps`` caps
+    it (--quick: a safety cap far above its normal length)."""
     from frictional_fingers import Config, Simulation
 
     warm = _warm_up()
-    cfg = Config.build(preset=presets,
+    cfg = Config.build(**_preset_arg(presets), **(settings or {}),
                        **({"limits.max_steps": max_steps} if max_steps else {}))
     runs = []
     for _ in range(repeats):
@@ -318,8 +325,9 @@ def bench_chain(sizes, noise: float, warm_steps: int, steps: int, blocks: int) -
 def _table(results: dict) -> str:
     d, c, rows = results["default"], results.get("cold", {}), results["chain"]
     presets = results["params"].get("presets") or ()
-    lines = ["", f"== default run (Config.build({'preset=' + repr(presets) if presets else ''})"
-             ": phi 0.3, 100 x 100 mm) =="]
+    args = ([f"preset={presets!r}"] if presets else []) + [
+        f"{k}={v!r}" for k, v in (results["params"].get("settings") or {}).items()]
+    lines = ["", f"== default run (Config.build({', '.join(args)}): phi 0.3, 100 x 100 mm) =="]
     cap = f"; capped at {d['max_steps_cap']} steps" if d.get("max_steps_cap") else ""
     lines.append(f"  steps              {d['steps']:>10d}   (stop: {d['stop_reason']}, "
                  f"{d['final_nodes']} nodes at the end{cap})")
@@ -380,6 +388,9 @@ def main(argv=None) -> int:
     ap.add_argument("--preset", action="append", default=[], metavar="NAME",
                     help="a config preset for the default run, e.g. fine (repeatable; the "
                     "cold and chain-length runs keep the defaults)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="sets",
+                    help="a config setting for the default run, e.g. numerics.mobile_nodes=7 "
+                    "(repeatable; applied after the presets)")
     ap.add_argument("--child-chain", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
 
@@ -389,6 +400,14 @@ def main(argv=None) -> int:
         print(json.dumps(rec))
         return 0
 
+    from frictional_fingers import Config, ConfigError
+    from frictional_fingers.cli import UserError, _parse_sets
+
+    try:
+        settings = _parse_sets(tuple(args.sets))
+        Config.build(**_preset_arg(tuple(args.preset)), **settings)
+    except (UserError, ConfigError) as exc:
+        ap.error(str(exc))
     sizes = args.sizes or ([1000, 5000] if args.quick else [1000, 5000, 20000, 40000])
     steps = args.steps or (10000 if args.quick else 20000)
     blocks = args.blocks or (2 if args.quick else 4)
@@ -396,10 +415,11 @@ def main(argv=None) -> int:
     results: dict = {"machine": _machine(), "quick": args.quick,
                      "params": {"sizes": sizes, "noise": args.noise, "steps": steps,
                                 "blocks": blocks, "warm_steps": args.warm_steps,
-                                "presets": tuple(args.preset)}}
+                                "presets": tuple(args.preset), "settings": settings}}
     print("default run (warm) ...", flush=True)
     cap = QUICK_CAP if args.quick else None
-    results["default"] = bench_default(1 if args.quick else 5, cap, tuple(args.preset))
+    results["default"] = bench_default(1 if args.quick else 5, cap, tuple(args.preset),
+                                       settings)
     print("default run (cold, fresh interpreter) ...", flush=True)
     results["cold"] = bench_cold(1 if args.quick else 3, cap)
     print("cost per step versus chain length ...", flush=True)

@@ -281,7 +281,8 @@ class Config(_Section):
         data = _parse_toml(text)
         numerics = data.setdefault("numerics", {})
         if isinstance(numerics, dict) and "mobile_nodes" not in numerics:
-            numerics["mobile_nodes"] = numerics.get("segment_nodes", 7)
+            numerics["mobile_nodes"] = numerics.get(
+                "segment_nodes", Numerics.model_fields["segment_nodes"].default)
         return cls.build(data)
 
 
@@ -290,7 +291,6 @@ def _parse_toml(text: str) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"config file is not valid TOML: {err}") from None
-
 
 
 def _nested(data: dict[str, Any]) -> dict[str, Any]:
