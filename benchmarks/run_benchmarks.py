@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/run_benchmarks.py --quick    # smoke check, < 1 min
     .venv/bin/python benchmarks/run_benchmarks.py --json bench.json
     .venv/bin/python benchmarks/run_benchmarks.py --quick --preset fine --sizes 1000
-    .venv/bin/python benchmarks/run_benchmarks.py --quick --sizes 1000 --set numerics.front_stretch=false
+    .venv/bin/python benchmarks/run_benchmarks.py --sizes 1000 --set numerics.mobile_nodes=7
 
 Three measurements (see benchmarks/README.md for what each number means):
 
