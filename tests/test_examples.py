@@ -16,3 +16,29 @@ def test_quickstart(tmp_path):
     for name in ("run.h5", "summary.json", "pattern.png", "snapshots.png", "pressure.png",
                  "lambda.png"):
         assert (out / name).stat().st_size > 0, name
+
+
+BENCHMARK = EXAMPLES.parent / "benchmarks" / "run_benchmarks.py"
+
+
+def _run_benchmarks_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("run_benchmarks", BENCHMARK)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_benchmark_runs_the_default_run_with_a_setting():
+    bench = _run_benchmarks_module()
+    res = bench.bench_default(1, max_steps=300, settings={"numerics.mobile_nodes": 7})
+    assert res["steps"] == 300 and res["stop_reason"] == "max_steps"
+    assert res["steps_per_s"] == res["steps"] / res["run_s_min"]
+
+
+def test_the_benchmark_refuses_a_bad_setting_naming_it():
+    proc = subprocess.run([sys.executable, str(BENCHMARK), "--set", "numerics.mobile_nodes=4"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "numerics.mobile_nodes = 4" in proc.stderr and "odd" in proc.stderr
