@@ -9,6 +9,7 @@ from frictional_fingers.analysis import (
     finger_tips,
     polygon_area,
     polygon_perimeter,
+    sediment_pockets,
     self_crossings,
 )
 
@@ -160,3 +161,58 @@ def test_an_open_front_with_one_finger():
 def test_finger_tips_needs_a_positive_scale():
     with pytest.raises(ValueError, match="scale_mm"):
         finger_tips(star(3, 3.0, 15.0, 20), True, 0.0)
+
+
+# --------------------------------------------------------------------------
+# sediment pockets
+
+
+def _ring_grid(n=60, r_in=8, r_out=12, gap=False):
+    """An annulus of air (cells of a grid of n x n unit cells) around a disc of
+    sediment of radius r_in; with ``gap`` a channel of sediment cuts the ring
+    and joins the disc to the outside."""
+    j, i = np.mgrid[0:n, 0:n]
+    r = np.hypot(i + 0.5 - n / 2, j + 0.5 - n / 2)
+    air = (r >= r_in) & (r < r_out)
+    if gap:
+        air[(np.abs(j + 0.5 - n / 2) < 2) & (i > n / 2)] = False
+    inner = r < r_in
+    return air, inner
+
+
+def test_a_ring_of_air_encloses_one_pocket_of_its_cell_count():
+    air, inner = _ring_grid()
+    f = np.full(air.shape, 0.3)
+    count, area = sediment_pockets(air, f, 0.5, 1.0)
+    assert count == 1 and area == inner.sum() * 0.25  # exact: whole cells of 0.25 mm^2
+
+
+def test_a_compact_front_closes_a_pocket_the_air_alone_leaves_open():
+    air, inner = _ring_grid(gap=True)
+    f = np.full(air.shape, 0.3)
+    assert sediment_pockets(air, f, 0.5, 1.0) == (0, 0.0)  # the channel joins the edge
+    j, i = np.mgrid[0:60, 0:60]
+    r = np.hypot(i + 0.5 - 30, j + 0.5 - 30)
+    f[(r >= 8) & (r < 12) & ~air] = 1.0  # fronts that met fill the channel
+    assert sediment_pockets(air, f, 0.5, 1.0) == (1, inner.sum() * 0.25)
+
+
+def test_small_gaps_and_regions_on_the_edge_are_not_pockets():
+    air = np.zeros((40, 40), bool)
+    air[5:35, 5:35] = True
+    air[10:12, 10:12] = False  # a 2 x 2 hole: 4 cells
+    air[20:27, 20:27] = False  # a 7 x 7 pocket: 49 cells
+    f = np.full(air.shape, 0.5)
+    assert sediment_pockets(air, f, 1.0, 5.0) == (1, 49.0)
+    assert sediment_pockets(air, f, 1.0, 4.0) == (2, 53.0)
+    # a diagonal contact does not join two regions (4-connectivity)
+    air2 = np.ones((10, 10), bool)
+    air2[4, 4] = air2[5, 5] = False
+    assert sediment_pockets(air2, np.zeros((10, 10)), 1.0, 1.0) == (2, 2.0)
+    # the sediment around the air touches the edge
+    assert sediment_pockets(np.zeros((10, 10), bool), np.zeros((10, 10)), 1.0, 0.0) == (0, 0.0)
+
+
+def test_sediment_pockets_rejects_a_bad_cell_size():
+    with pytest.raises(ValueError, match="cell_mm"):
+        sediment_pockets(np.zeros((3, 3), bool), np.zeros((3, 3)), 0.0, 1.0)

@@ -5,7 +5,13 @@ import pytest
 from numba import njit
 
 from frictional_fingers import Config, Result, Simulation, __version__, simulate, stepper, theory
-from frictional_fingers.analysis import finger_tips, polygon_area, polygon_perimeter, self_crossings
+from frictional_fingers.analysis import (
+    finger_tips,
+    polygon_area,
+    polygon_perimeter,
+    sediment_pockets,
+    self_crossings,
+)
 from frictional_fingers.chain import (
     HPOS,
     KEY,
@@ -658,7 +664,8 @@ def test_tips_thinner_than_sides_as_eq8_says():
 
 SUMMARY_KEYS = {
     "phi", "seed", "width_mm", "height_mm", "steps", "nodes", "air_area_mm2", "perimeter_mm",
-    "lambda_mm", "lambda_theory_mm", "finger_tips", "mass_initial", "mass_final",
+    "lambda_mm", "lambda_theory_mm", "finger_tips", "pockets", "pocket_area_mm2",
+    "mass_initial", "mass_final",
     "mass_relative_drift", "wall_s", "steps_per_s", "stop_reason", "version",
 }
 
@@ -680,6 +687,8 @@ def test_simulate_end_to_end():
     assert result.lambda_mm == s["lambda_mm"]
     assert s["lambda_theory_mm"] == pytest.approx(theory.characteristic_length(0.3))
     assert s["finger_tips"] == finger_tips(result.chain_xy, True, s["lambda_theory_mm"])
+    assert (s["pockets"], s["pocket_area_mm2"]) == sediment_pockets(
+        result.air_mask, result.concentration, cfg.numerics.grid_mm, s["lambda_theory_mm"] ** 2)
     assert s["mass_relative_drift"] < 1e-9
     assert s["mass_final"] == pytest.approx(s["mass_initial"], rel=MASS_RTOL)
     assert s["wall_s"] > 0 and s["steps_per_s"] > 0

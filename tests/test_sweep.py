@@ -249,17 +249,18 @@ def test_reproduce_passes_its_settings_to_every_run(tmp_path, capsys):
     assert "Fig. 11: fitted slope" in capsys.readouterr().out
 
 
-def _row(phi, lam, setting, status="done", stop="edge", tips=3):
+def _row(phi, lam, setting, status="done", stop="edge", tips=3, pockets=""):
     return {"phi": str(phi), "lambda_mm": str(lam), "lambda_theory_mm": "5.0",
-            "finger_tips": str(tips), "steps_per_s": "1000", "stop_reason": stop,
+            "finger_tips": str(tips), "pockets": str(pockets), "steps_per_s": "1000",
+            "stop_reason": stop,
             "status": status, "overrides": json.dumps({**setting, "phi": phi})}
 
 
 def test_sweep_table_groups_by_setting_and_phi():
     from frictional_fingers.analysis import sweep_table
 
-    rows = [_row(0.3, 5.0, {"noise.amplitude": 0.1}), _row(0.3, 6.0, {"noise.amplitude": 0.1},
-                                                           stop="all_stagnant", tips=5),
+    rows = [_row(0.3, 5.0, {"noise.amplitude": 0.1}, pockets=1),
+            _row(0.3, 6.0, {"noise.amplitude": 0.1}, stop="all_stagnant", tips=5),
             _row(0.3, 9.9, {"noise.amplitude": 0.1}, status="failed"),
             _row(0.5, 3.0, {})]
     first, second = sweep_table(rows)
@@ -268,6 +269,8 @@ def test_sweep_table_groups_by_setting_and_phi():
     assert first["lambda_mm"] == pytest.approx(5.5)
     assert first["lambda_std_mm"] == pytest.approx(np.std([5.0, 6.0], ddof=1))
     assert first["lambda_ratio"] == pytest.approx(1.1) and first["finger_tips"] == 4.0
+    assert first["pockets"] == 1.0  # the run without a count (an older result) is left out
+    assert second["pockets"] is None
     assert first["stops"] == {"edge": 1, "all_stagnant": 1}
     assert second["setting"] == "base" and second["n"] == 1 and second["lambda_std_mm"] == 0
 

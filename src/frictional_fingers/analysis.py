@@ -203,11 +203,37 @@ def _count_runs(mask: np.ndarray, closed: bool, min_gap: int) -> int:
     return runs
 
 
+def sediment_pockets(air_mask: np.ndarray, concentration: np.ndarray, cell_mm: float,
+                     min_area_mm2: float) -> tuple[int, float]:
+    """Pockets of sediment the pattern encloses: (count, total area mm^2).
+
+    A pocket is a 4-connected region of cells that are neither air nor
+    compact front (f < 1), that does not touch the domain's edge and covers
+    at least ``min_area_mm2`` (smaller ones are gaps in a front). Fronts
+    that meet close such regions off: the paper's "pockets of undisturbed
+    settled granular suspension" that a branched pattern leaves behind (the
+    bays still open towards the sediment are not counted).
+    """
+    from scipy import ndimage
+
+    if cell_mm <= 0 or min_area_mm2 < 0:
+        raise ValueError(f"cell_mm must be > 0 and min_area_mm2 >= 0, got {cell_mm}, "
+                         f"{min_area_mm2}")
+    labels, n = ndimage.label(~np.asarray(air_mask, bool) & (np.asarray(concentration) < 1.0))
+    area = np.bincount(labels.ravel(), minlength=n + 1) * cell_mm * cell_mm
+    keep = area >= min_area_mm2
+    keep[0] = False  # air and front
+    keep[np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])] = False
+    return int(keep.sum()), float(area[keep].sum())
+
+
 def sweep_table(rows: list[dict]) -> list[dict]:
     """Sweep rows grouped by their settings (the swept keys other than phi;
     "base" for runs of the sweep's base config alone) and phi: run count,
     Lambda mean and standard deviation (mm), Lambda over the theory, mean
-    finger tips, mean steps per second and how the runs stopped. Rows whose
+    finger tips, mean enclosed pockets, mean steps per second and how the
+    runs stopped (tips and pockets over the runs that recorded them; None if
+    none did). Rows whose
     status is not 'done' are counted in ``failed`` only."""
     import json
 
@@ -222,7 +248,8 @@ def sweep_table(rows: list[dict]) -> list[dict]:
     for (label, phi), members in groups.items():
         done = [r for r in members if r.get("status", "done") == "done"]
         lam = np.array([float(r["lambda_mm"]) for r in done])
-        tips = [float(r["finger_tips"]) for r in done if r.get("finger_tips") not in (None, "")]
+        tips = _column(done, "finger_tips")
+        pockets = _column(done, "pockets")
         stops: dict[str, int] = {}
         for r in done:
             stops[r["stop_reason"]] = stops.get(r["stop_reason"], 0) + 1
@@ -234,7 +261,13 @@ def sweep_table(rows: list[dict]) -> list[dict]:
                 "lambda_mm": float(lam.mean()),
                 "lambda_std_mm": float(lam.std(ddof=1)) if len(lam) > 1 else 0.0,
                 "lambda_ratio": float(lam.mean()) / theory,
-                "finger_tips": float(np.mean(tips)) if tips else float("nan"),
+                "finger_tips": float(np.mean(tips)) if tips else None,
+                "pockets": float(np.mean(pockets)) if pockets else None,
                 "steps_per_s": float(np.mean([float(r["steps_per_s"]) for r in done]))})
         table.append(entry)
     return table
+
+
+def _column(rows: list[dict], key: str) -> list[float]:
+    """The values of ``key`` in the rows that have one (older results lack some)."""
+    return [float(r[key]) for r in rows if r.get(key) not in (None, "")]

@@ -154,7 +154,8 @@ def _format_summary(s: dict[str, Any], out: Path) -> str:
         f"{s['nodes']} nodes ({s['stagnant_nodes']} stagnant)",
         f"Lambda     {s['lambda_mm']:.3f} mm  (theory {s['lambda_theory_mm']:.3f} mm, "
         f"ratio {s['lambda_mm'] / s['lambda_theory_mm']:.2f})",
-        f"tips       {s['finger_tips']} finger tips at the scale of the theory's Lambda",
+        f"tips       {s['finger_tips']} finger tips at the scale of the theory's Lambda; "
+        f"{s['pockets']} enclosed pockets ({s['pocket_area_mm2']:.0f} mm2)",
         f"mass       drift {s['mass_relative_drift']:.1e}, in air {s['mass_in_air']:.3f} mm2",
     ])
 
@@ -289,7 +290,7 @@ def table(sweep_dir: Path, as_json: bool) -> None:
         return
     width = max([len("setting")] + [len(e["setting"]) for e in entries])
     click.echo(f"{'setting':<{width}}  {'phi':>5} {'n':>3}  {'Lambda mm':>12} {'/theory':>7} "
-               f"{'tips':>5} {'steps/s':>8}  stops")
+               f"{'tips':>5} {'pockets':>7} {'steps/s':>8}  stops")
     for e in entries:
         stops = ", ".join(f"{k} {v}" for k, v in sorted(e["stops"].items()))
         if e["failed"]:
@@ -299,8 +300,14 @@ def table(sweep_dir: Path, as_json: bool) -> None:
             continue
         lam = f"{e['lambda_mm']:.2f} ± {e['lambda_std_mm']:.2f}"
         click.echo(f"{e['setting']:<{width}}  {e['phi']:5.3g} {e['n']:3d}  {lam:>12} "
-                   f"{e['lambda_ratio']:7.2f} {e['finger_tips']:5.1f} {e['steps_per_s']:8.0f}  "
+                   f"{e['lambda_ratio']:7.2f} {_mean(e['finger_tips'], 5, 1)} "
+                   f"{_mean(e['pockets'], 7, 2)} {e['steps_per_s']:8.0f}  "
                    f"{stops}")
+
+
+def _mean(value: float | None, width: int, decimals: int) -> str:
+    """A table cell; '-' where no run recorded the quantity (older results)."""
+    return f"{'-':>{width}}" if value is None else f"{value:{width}.{decimals}f}"
 
 
 @cli.group()

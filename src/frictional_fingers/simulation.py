@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__, chain, stepper, theory
-from .analysis import finger_tips, polygon_area, polygon_perimeter, self_crossings
+from .analysis import finger_tips, polygon_area, polygon_perimeter, sediment_pockets, self_crossings
 from .chain import KEY, MOBILE, NEXT, PREV, STATE, X, Y
 from .config import Config
 from .field import (
@@ -391,6 +391,9 @@ class Simulation:
         mass = self.mass_mm2
         cnt = self._st[4]
         lambda_theory = float(theory.characteristic_length(cfg.phi, cfg.model.a_mm2))
+        # a pocket is at least a square of the finger's half-width
+        pockets, pocket_area = sediment_pockets(self.air_mask, self.concentration,
+                                                cfg.numerics.grid_mm, lambda_theory ** 2)
         return {
             "name": cfg.run_name,
             "phi": cfg.phi,
@@ -406,6 +409,8 @@ class Simulation:
             "lambda_mm": area / perimeter,
             "lambda_theory_mm": lambda_theory,
             "finger_tips": finger_tips(xy, self.closed, lambda_theory),
+            "pockets": pockets,
+            "pocket_area_mm2": pocket_area,
             "time_s": self.time_s,
             "mass_initial": self.mass_initial,
             "mass_final": mass,
