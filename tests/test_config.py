@@ -152,6 +152,8 @@ def test_presets_sit_between_the_file_and_the_overrides():
         ({"limits.max_steps": -3}, ["limits.max_steps = -3", ">= 0"]),
         ({"phi": "abc"}, ["phi = 'abc'", "valid number"]),
         ({"domain.initial_radius_mm": 0.3}, ["domain.initial_radius_mm = 0.3", "too few"]),
+        ({"noise.correlation_mm": 0.1}, ["noise.correlation_mm = 0.1", "> 0.133333 mm"]),
+        ({"noise.correlation_mm": -1}, ["noise.correlation_mm = -1", "> 0"]),
     ],
 )
 def test_config_error_names_key_and_range(overrides, fragments):
@@ -187,3 +189,11 @@ def test_width_limit_is_exact():
     with pytest.raises(ConfigError):
         Config.build(**{"domain.width_mm": need - 1e-9})
     assert np.isclose(need, 6.13333, atol=1e-5)
+
+
+def test_noise_width_in_mm_is_whole_grid_cells_at_any_spacing():
+    assert Config.build().noise_cells == 50  # correlation_cells, the paper's 50 grid points
+    width = 50 * 2.0 / 3.0 * 0.4  # mm, the default field's
+    for spacing, cells in ((0.4, 50), (0.2, 100), (0.1, 200)):
+        c = Config.build(**{"numerics.node_spacing_mm": spacing, "noise.correlation_mm": width})
+        assert c.noise_cells == cells

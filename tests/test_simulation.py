@@ -156,6 +156,17 @@ def test_same_config_same_run():
     assert not np.array_equal(c.concentration, a.concentration)
 
 
+def test_a_noise_width_in_mm_gives_the_field_of_its_cell_count():
+    fine = {"numerics.node_spacing_mm": 0.2, "domain.width_mm": 30, "domain.height_mm": 30}
+    by_cells = Simulation(Config.build(seed=3, **fine, **{"noise.correlation_cells": 100}))
+    by_mm = Simulation(Config.build(seed=3, **fine, **{"noise.correlation_mm": 13.3333}))
+    np.testing.assert_array_equal(by_mm.concentration, by_cells.concentration)
+    small = {"domain.width_mm": 30, "domain.height_mm": 30}
+    default = Simulation(Config.build(seed=3, **small))  # 50 cells of 0.267 mm
+    same_width = Simulation(Config.build(seed=3, **small, **{"noise.correlation_mm": 13.3333}))
+    np.testing.assert_array_equal(same_width.concentration, default.concentration)
+
+
 def test_growing_node_storage_does_not_change_the_run():
     a, b = make(0.3, seed=2), make(0.3, seed=2)
     a.step(400)

@@ -152,6 +152,10 @@ class Noise(_Section):
 
     amplitude: float = Field(0.05, ge=0, lt=1, description="bound of the perturbation")
     correlation_cells: int = Field(50, ge=1, description="coarse-lattice spacing, cells")
+    correlation_mm: float | None = Field(
+        None, gt=0, description="coarse-lattice spacing in mm, rounded to whole grid cells "
+        "(overrides correlation_cells: keeps the field's width when the spacing changes)"
+    )
     mode: Literal["absolute", "relative"] = Field(
         "absolute", description="f = phi + n (absolute) or phi (1 + n) (relative)"
     )
@@ -222,12 +226,24 @@ class Config(_Section):
                 f"few for a segment of {self.numerics.segment_nodes} (needs {need_n}); use a "
                 "larger radius or a smaller node spacing"
             )
+        if self.noise_cells < 1:
+            raise ValueError(
+                f"noise.correlation_mm = {self.noise.correlation_mm:g}: rounds to no grid "
+                f"cell ({grid:g} mm); must be > {grid / 2:g} mm"
+            )
         return self
 
     # -- derived values --------------------------------------------------
     @property
     def run_name(self) -> str:
         return self.name or f"{self.domain.geometry}-phi{self.phi:g}-seed{self.seed}"
+
+    @property
+    def noise_cells(self) -> int:
+        """Coarse-lattice spacing of the bead noise, grid cells."""
+        if self.noise.correlation_mm is None:
+            return self.noise.correlation_cells
+        return int(round(self.noise.correlation_mm / self.numerics.grid_mm))
 
     @property
     def max_thickness(self) -> float:

@@ -154,7 +154,7 @@ class Simulation:
     # -- set-up ------------------------------------------------------------
     def _initial_field(self, shape, rng) -> np.ndarray:
         noise_cfg = self.config.noise
-        noise = correlated_noise(shape, noise_cfg.correlation_cells, noise_cfg.amplitude, rng)
+        noise = correlated_noise(shape, self.config.noise_cells, noise_cfg.amplitude, rng)
         phi = self.config.phi
         conc = phi + noise if noise_cfg.mode == "absolute" else phi * (1.0 + noise)
         return np.clip(conc, 0.0, np.nextafter(1.0, 0.0))
