@@ -63,6 +63,18 @@ def test_a_flat_front_at_phi_043_breaks_up_unless_all_seven_must_be_mobile():
                 assert abs(r["lambda_mm"] / characteristic_length(0.43) - 1) < 0.20
 
 
+def test_line_drainage_in_the_experiments_cell_encloses_pockets():
+    """Line drainage at phi = 0.43 in the experiment's cell (200 x 300 mm, 3
+    seeds, about 12 s) grows a branched network whose fronts meet and close
+    off pockets of sediment: 4-23 per run over 10 seeds (docs/validation.md
+    section 5), where a flat front or unbranched fingers close none."""
+    for k in range(SEEDS):
+        s = simulate(Config.build(phi=0.43, seed=run_seed(0, k), preset="experiment",
+                                  **{"domain.geometry": "line"})).summary
+        assert s["stop_reason"] == "edge", s
+        assert s["pockets"] >= 1 and s["pocket_area_mm2"] >= characteristic_length(0.43) ** 2, s
+
+
 FINE = {"numerics.node_spacing_mm": 0.2}  # delta halved; grid, move and L noise scale with it
 
 
