@@ -31,10 +31,13 @@ def _run_benchmarks_module():
 
 
 def test_the_benchmark_runs_the_default_run_with_a_setting():
+    from frictional_fingers import Config, simulate
+
     bench = _run_benchmarks_module()
-    res = bench.bench_default(1, max_steps=300, settings={"numerics.mobile_nodes": 7})
-    assert res["steps"] == 300 and res["stop_reason"] == "max_steps"
-    assert res["steps_per_s"] == res["steps"] / res["run_s_min"]
+    small = {"domain.width_mm": 30.0, "domain.height_mm": 30.0}
+    res = bench.bench_default(1, settings=small)
+    assert res["steps"] == simulate(Config.build(**small)).summary["steps"]  # the setting applied
+    assert bench.bench_default(1, max_steps=300, settings=small)["stop_reason"] == "max_steps"
 
 
 def test_the_benchmark_refuses_a_bad_setting_naming_it():
