@@ -246,7 +246,10 @@ def test_reproduce_passes_its_settings_to_every_run(tmp_path, capsys):
         config = Config.from_toml((out / r["run"] / "config.toml").read_text())
         assert config.numerics.node_spacing_mm == 0.3
     assert (out / "fig11.png").stat().st_size > 5000 and (out / "fig9.png").stat().st_size > 5000
-    assert "Fig. 11: fitted slope" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "Fig. 11: fitted slope" in printed
+    ratio = float(rows[0]["lambda_mm"]) / float(rows[0]["lambda_theory_mm"])
+    assert f"Lambda / theory by phi: 0.1: {ratio:.2f}, 0.2: " in printed
 
 
 def _row(phi, lam, setting, status="done", stop="edge", tips=3, pockets=""):

@@ -437,6 +437,12 @@ def reproduce(out: Path, seeds: int, sets: tuple[str, ...], presets: tuple[str, 
     fit = _fig11(out, out / "fig11.png")
     click.echo(f"Fig. 11: fitted slope {fit['slope_cm']:.4f} ± {fit['slope_stderr_cm']:.4f} cm "
                f"(paper 0.38 cm, theory {fit['theory_slope_cm']:.4f} cm) -> {out / 'fig11.png'}")
+    from .analysis import sweep_table
+    from .sweep import read_results
+
+    ratios = [f"{e['phi']:g}: {e['lambda_ratio']:.2f}" for e in sweep_table(read_results(out))
+              if e["n"]]
+    click.echo(f"Lambda / theory by phi: {', '.join(ratios)}  (`fingers table {out}`)")
     click.echo(f"Fig. 9: {_fig9(out, out / 'fig9.png', 4)}")
 
 
