@@ -566,13 +566,7 @@ def _deposit_in_wedge(st, node, m):
     # full or outside the sector; the margin keeps rounding ties in the scan
     lo, hi = offstart[b], offstart[b + 1]
     skip = (nf[node, DIST] - slack) / dg - 1e-9
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if offdist[mid] < skip:
-            lo = mid + 1
-        else:
-            hi = mid
-    for k in range(lo, offstart[b + 1]):
+    for k in range(lo + np.searchsorted(offdist[lo:hi], skip), hi):
         if offdist[k] * dg - slack > lmax:
             break
         i = ci + offsets[k, 0]
