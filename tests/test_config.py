@@ -112,10 +112,11 @@ def test_presets_sit_between_the_file_and_the_overrides():
 
     fine = Config.build(preset="fine")
     assert fine.numerics.node_spacing_mm == PRESETS["fine"]["numerics.node_spacing_mm"] == 0.2
-    # the fine preset keeps the default's bead-noise field: 50 cells of 0.267 mm = 13.3 mm
+    # the fine preset keeps the default's bead-noise field (50 cells of 0.267 mm), also
+    # when the spacing is halved again
     default = Config.build()
-    assert fine.noise.correlation_cells * fine.numerics.grid_mm == pytest.approx(
-        default.noise.correlation_cells * default.numerics.grid_mm)
+    assert fine.noise_cells == 100 and default.noise_cells == 50
+    assert Config.build(preset="fine", **{"numerics.node_spacing_mm": 0.1}).noise_cells == 200
     both = Config.build(preset=("experiment", "fine"))
     assert (both.domain.width_mm, both.numerics.node_spacing_mm) == (200.0, 0.2)
     # data < preset < overrides

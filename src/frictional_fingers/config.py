@@ -32,10 +32,11 @@ PRESETS: dict[str, dict[str, Any]] = {
     # the cell of the paper's section II: 20 cm across, 30 cm long, inlet on a short side
     "experiment": {"domain.width_mm": 200.0, "domain.height_mm": 300.0},
     # half the paper's node spacing (grid, move and L noise halve with it), the bead
-    # noise kept 13 mm wide, the stretched front passed on from 1.2 mm of chain, and the
-    # whole segment (1.2 mm) mobile as in the paper: the reading whose central
-    # injections branch most (docs/validation.md, section 5)
-    "fine": {"numerics.node_spacing_mm": 0.2, "noise.correlation_cells": 100,
+    # noise kept as wide as the default's (50 cells of 0.267 mm) at any spacing, the
+    # stretched front passed on from 1.2 mm of chain, and the whole segment (1.2 mm)
+    # mobile as in the paper: the reading whose central injections branch most
+    # (docs/validation.md, section 5)
+    "fine": {"numerics.node_spacing_mm": 0.2, "noise.correlation_mm": 50 * 2.0 / 3.0 * 0.4,
              "numerics.stretch_start_mm": 1.2, "numerics.mobile_nodes": 7},
 }
 
