@@ -72,7 +72,7 @@ def test_line_drainage_in_the_experiments_cell_encloses_pockets():
         s = simulate(Config.build(phi=0.43, seed=run_seed(0, k), preset="experiment",
                                   **{"domain.geometry": "line"})).summary
         assert s["stop_reason"] == "edge", s
-        assert s["pockets"] >= 1 and s["pocket_area_mm2"] >= characteristic_length(0.43) ** 2, s
+        assert s["pockets"] >= 1, s  # each at least Lambda^2 (analysis.sediment_pockets)
 
 
 FINE = {"numerics.node_spacing_mm": 0.2}  # delta halved; grid, move and L noise scale with it

@@ -20,9 +20,9 @@ preset_option = click.option(
          "fine (half the node spacing: central injections branch)")
 
 
-# for the duration estimate of a sweep: one core runs the default case at about
-# 67,000 steps/s (benchmarks/run_benchmarks.py); 30,000 leaves room for output and
-# for the slower steps of a fine node spacing (30,000-40,000 steps/s at 0.2 mm)
+# for the duration estimate of a sweep: one core runs the default case at 56,000-67,000
+# steps/s, depending on the session (benchmarks/README.md); 30,000 leaves room for output
+# and for the slower steps of a fine node spacing (36,000-43,000 steps/s at 0.2 mm)
 ESTIMATE_STEPS_PER_S = 30_000.0
 
 
@@ -432,16 +432,14 @@ def reproduce(out: Path, seeds: int, sets: tuple[str, ...], presets: tuple[str, 
               workers: int | None, scheduler: str | None) -> None:
     """The paper's Fig. 11 and Fig. 9: phi = 0.1 ... 0.5 x seeds on 100 x 100 mm."""
     grid = {"phi": [0.1, 0.2, 0.3, 0.4, 0.5]}
+    from .analysis import sweep_table
+
     base = build_config(None, {}, sets, presets)
-    _do_sweep(grid, seeds, 0, base, workers, scheduler, out, False)
+    rows = _do_sweep(grid, seeds, 0, base, workers, scheduler, out, False)
     fit = _fig11(out, out / "fig11.png")
     click.echo(f"Fig. 11: fitted slope {fit['slope_cm']:.4f} ± {fit['slope_stderr_cm']:.4f} cm "
                f"(paper 0.38 cm, theory {fit['theory_slope_cm']:.4f} cm) -> {out / 'fig11.png'}")
-    from .analysis import sweep_table
-    from .sweep import read_results
-
-    ratios = [f"{e['phi']:g}: {e['lambda_ratio']:.2f}" for e in sweep_table(read_results(out))
-              if e["n"]]
+    ratios = [f"{e['phi']:g}: {e['lambda_ratio']:.2f}" for e in sweep_table(rows) if e["n"]]
     click.echo(f"Lambda / theory by phi: {', '.join(ratios)}  (`fingers table {out}`)")
     click.echo(f"Fig. 9: {_fig9(out, out / 'fig9.png', 4)}")
 
