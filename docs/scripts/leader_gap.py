@@ -1,0 +1,77 @@
+"""The node that moves against the rest of the pattern: why one finger races.
+
+    python docs/scripts/leader_gap.py [--phi 0.3] [--seeds 3] [--size 100] [--every 211] [--set KEY=VALUE ...]
+
+Runs central injections and, every ``--every`` steps, evaluates every mobile
+node's threshold exactly (on a copy of the state, so the run is not
+changed). It compares the node that moves next (the leader) with the
+cheapest node farther than 2 Lambda (theory) from it, the rest of the
+pattern, and prints the means over all snapshots of the threshold p, its
+noise-free part A kappa + L and that part's two terms (mm), and how often
+the rest is within 0.05 mm of the leader (for docs/validation.md,
+section 5). Reads the stepper's arrays, so it follows the internals, not
+the public API.
+"""
+
+import argparse
+
+import numpy as np
+
+from frictional_fingers import Config, Simulation, stepper, theory
+from frictional_fingers.chain import DIST, KAPPA, KEY, MOBILE, STATE, X, Y
+from frictional_fingers.cli import _parse_sets
+
+
+def snapshot(sim: Simulation, window_mm: float, a_mm2: float):
+    """(leader, rest) rows of (p, A kappa + L, A kappa, L), or None."""
+    st = tuple(np.copy(x) if isinstance(x, np.ndarray) else x for x in sim._st)
+    nf, ni = st[0], st[1]
+    ids = sim.node_ids
+    for node in ids[ni[ids, STATE] == MOBILE]:
+        stepper.evaluate_node(st, node, False)
+    mob = ids[ni[ids, STATE] == MOBILE]
+    if len(mob) == 0:
+        return None
+    p = nf[mob, KEY]
+    curv = a_mm2 * nf[mob, KAPPA]
+    thick = nf[mob, DIST]
+    lead = int(np.argmin(p))
+    far = np.hypot(nf[mob, X] - nf[mob[lead], X], nf[mob, Y] - nf[mob[lead], Y]) > window_mm
+    if not far.any():
+        return None
+    rest = int(np.argmin(np.where(far, p, np.inf)))
+    return [(p[j], curv[j] + thick[j], curv[j], thick[j]) for j in (lead, rest)]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--phi", type=float, default=0.3)
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--size", type=float, default=100.0, help="domain side, mm")
+    ap.add_argument("--every", type=int, default=211, help="steps between snapshots")
+    ap.add_argument("--set", action="append", default=[], dest="sets", metavar="KEY=VALUE")
+    args = ap.parse_args()
+    rows = []
+    for seed in range(args.seeds):
+        cfg = Config.build(phi=args.phi, seed=seed, **{"domain.width_mm": args.size,
+                                                       "domain.height_mm": args.size},
+                           **_parse_sets(tuple(args.sets)))
+        window = 2.0 * float(theory.characteristic_length(cfg.phi, cfg.model.a_mm2))
+        sim = Simulation(cfg)
+        while sim.proceed:
+            sim.step(args.every)
+            row = snapshot(sim, window, cfg.model.a_mm2)
+            if row is not None:
+                rows.append(row)
+    r = np.array(rows)  # (snapshot, leader/rest, quantity)
+    close = np.mean(r[:, 1, 0] - r[:, 0, 0] < 0.05)
+    print(f"phi {args.phi:g}, {args.size:g} mm, seeds 0-{args.seeds - 1}, {len(r)} snapshots "
+          f"{' '.join(args.sets)}")
+    for name, k in (("leader", 0), ("rest", 1)):
+        m = r[:, k].mean(axis=0)
+        print(f"  {name:6s}  p {m[0]:.3f}   A kappa + L {m[1]:.3f} = {m[2]:.3f} + {m[3]:.3f}")
+    print(f"  rest within 0.05 mm of the leader in {close:.0%} of the snapshots")
+
+
+if __name__ == "__main__":
+    main()
