@@ -6,10 +6,11 @@ Runs central injections and, every ``--every`` steps, evaluates every mobile
 node's threshold exactly (on a copy of the state, so the run is not
 changed). It compares the node that moves next (the leader) with the
 cheapest node farther than 2 Lambda (theory) from it, the rest of the
-pattern, and prints the means over all snapshots of the threshold p, its
-noise-free part A kappa + L and that part's two terms (mm), and how often
-the rest is within 0.05 mm of the leader (for docs/validation.md,
-section 5). Reads the stepper's arrays, so it follows the internals, not
+pattern, and with the cheapest straight node (|kappa| < 0.05 /mm) 0.5-2
+Lambda from it, the leading finger's flank. It prints the means over all
+snapshots of the threshold p, its noise-free part A kappa + L and that
+part's two terms (mm), the flank's median L, and how often the rest is
+within 0.05 mm of the leader (for docs/validation.md, section 5). Reads the stepper's arrays, so it follows the internals, not
 the public API.
 """
 
@@ -22,8 +23,9 @@ from frictional_fingers.chain import DIST, KAPPA, KEY, MOBILE, STATE, X, Y
 from frictional_fingers.cli import _parse_sets
 
 
-def snapshot(sim: Simulation, window_mm: float, a_mm2: float):
-    """(leader, rest) rows of (p, A kappa + L, A kappa, L), or None."""
+def snapshot(sim: Simulation, lambda_mm: float, a_mm2: float):
+    """(leader, rest, flank) rows of (p, A kappa + L, A kappa, L) and the
+    flank's median L (NaN rows where there is no such node), or None."""
     st = tuple(np.copy(x) if isinstance(x, np.ndarray) else x for x in sim._st)
     nf, ni = st[0], st[1]
     ids = sim.node_ids
@@ -36,11 +38,19 @@ def snapshot(sim: Simulation, window_mm: float, a_mm2: float):
     curv = a_mm2 * nf[mob, KAPPA]
     thick = nf[mob, DIST]
     lead = int(np.argmin(p))
-    far = np.hypot(nf[mob, X] - nf[mob[lead], X], nf[mob, Y] - nf[mob[lead], Y]) > window_mm
+    dist = np.hypot(nf[mob, X] - nf[mob[lead], X], nf[mob, Y] - nf[mob[lead], Y])
+    far = dist > 2.0 * lambda_mm
+    flank = (dist > 0.5 * lambda_mm) & ~far & (np.abs(nf[mob, KAPPA]) < 0.05)
     if not far.any():
         return None
-    rest = int(np.argmin(np.where(far, p, np.inf)))
-    return [(p[j], curv[j] + thick[j], curv[j], thick[j]) for j in (lead, rest)]
+    rows = [(p[j], curv[j] + thick[j], curv[j], thick[j])
+            for j in (lead, int(np.argmin(np.where(far, p, np.inf))))]
+    if flank.any():
+        j = int(np.argmin(np.where(flank, p, np.inf)))
+        rows.append((p[j], curv[j] + thick[j], curv[j], thick[j]))
+    else:
+        rows.append((np.nan,) * 4)
+    return rows, float(np.median(thick[flank])) if flank.any() else np.nan
 
 
 def main():
@@ -51,25 +61,28 @@ def main():
     ap.add_argument("--every", type=int, default=211, help="steps between snapshots")
     ap.add_argument("--set", action="append", default=[], dest="sets", metavar="KEY=VALUE")
     args = ap.parse_args()
-    rows = []
+    rows, flank_l = [], []
     for seed in range(args.seeds):
         cfg = Config.build(phi=args.phi, seed=seed, **{"domain.width_mm": args.size,
                                                        "domain.height_mm": args.size},
                            **_parse_sets(tuple(args.sets)))
-        window = 2.0 * float(theory.characteristic_length(cfg.phi, cfg.model.a_mm2))
+        lam = float(theory.characteristic_length(cfg.phi, cfg.model.a_mm2))
         sim = Simulation(cfg)
         while sim.proceed:
             sim.step(args.every)
-            row = snapshot(sim, window, cfg.model.a_mm2)
-            if row is not None:
-                rows.append(row)
-    r = np.array(rows)  # (snapshot, leader/rest, quantity)
+            snap = snapshot(sim, lam, cfg.model.a_mm2)
+            if snap is not None:
+                rows.append(snap[0])
+                flank_l.append(snap[1])
+    r = np.array(rows)  # (snapshot, leader/rest/flank, quantity)
     close = np.mean(r[:, 1, 0] - r[:, 0, 0] < 0.05)
     print(f"phi {args.phi:g}, {args.size:g} mm, seeds 0-{args.seeds - 1}, {len(r)} snapshots "
           f"{' '.join(args.sets)}")
-    for name, k in (("leader", 0), ("rest", 1)):
-        m = r[:, k].mean(axis=0)
+    for name, k in (("leader", 0), ("rest", 1), ("flank", 2)):
+        m = np.nanmean(r[:, k], axis=0)
         print(f"  {name:6s}  p {m[0]:.3f}   A kappa + L {m[1]:.3f} = {m[2]:.3f} + {m[3]:.3f}")
+    print(f"  flank's median L {np.nanmean(flank_l):.3f} mm (Eq. 8: L_s = u Lambda = "
+          f"{cfg.phi / (1 - cfg.phi) * lam:.3f} mm)")
     print(f"  rest within 0.05 mm of the leader in {close:.0%} of the snapshots")
 
 
