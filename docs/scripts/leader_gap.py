@@ -1,6 +1,7 @@
 """The node that moves against the rest of the pattern: why one finger races.
 
-    python docs/scripts/leader_gap.py [--phi 0.3] [--seeds 3] [--size 100] [--every 211] [--set KEY=VALUE ...]
+    python docs/scripts/leader_gap.py [--phi 0.3] [--seeds 3] [--size 100] [--every 211]
+        [--set KEY=VALUE ...]
 
 Runs central injections and, every ``--every`` steps, evaluates every mobile
 node's threshold exactly (on a copy of the state, so the run is not
@@ -10,8 +11,8 @@ pattern, and with the cheapest straight node (|kappa| < 0.05 /mm) 0.5-2
 Lambda from it, the leading finger's flank. It prints the means over all
 snapshots of the threshold p, its noise-free part A kappa + L and that
 part's two terms (mm), the flank's median L, and how often the rest is
-within 0.05 mm of the leader (for docs/validation.md, section 5). Reads the stepper's arrays, so it follows the internals, not
-the public API.
+within 0.05 mm of the leader (for docs/validation.md, section 5). Reads
+the stepper's arrays, so it follows the internals, not the public API.
 """
 
 import argparse
