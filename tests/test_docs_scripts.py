@@ -1,0 +1,60 @@
+"""The measurement scripts of docs/validation.md run and measure what they say.
+
+They read the stepper's internal arrays, so a change of the state's layout
+would break them without failing any other test.
+"""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+SCRIPTS = Path(__file__).resolve().parent.parent / "docs" / "scripts"
+NUMBER = r"([-+]?\d+\.\d+)"
+
+
+def _run(script, *args):
+    proc = subprocess.run([sys.executable, str(SCRIPTS / script), *args], capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout
+
+
+def test_leader_gap_splits_each_threshold_into_its_terms():
+    out = _run("leader_gap.py", "--size", "40", "--seeds", "1", "--every", "300")
+    rows = {}
+    for name in ("leader", "rest", "flank"):
+        m = re.search(rf"{name}\s+p {NUMBER}\s+A kappa \+ L {NUMBER} = {NUMBER} \+ {NUMBER}", out)
+        assert m, out
+        rows[name] = [float(v) for v in m.groups()]
+    grid = 2.0 / 3.0 * 0.4  # the default grid spacing: the L noise's bound, mm
+    for p, raw, curv, thick in rows.values():
+        assert abs(curv + thick - raw) <= 0.0015  # the printed terms add up (3 decimals)
+        assert abs(p - raw) <= grid + 0.001  # p differs from A kappa + L by the L noise only
+    # the leader is the argmin over all mobile nodes, the others over subsets of them
+    assert rows["leader"][0] <= rows["rest"][0] and rows["leader"][0] <= rows["flank"][0]
+
+
+def test_move_share_follows_every_move_of_the_run_to_the_edge():
+    from frictional_fingers import Config, simulate
+
+    out = _run("move_share.py", "--size", "40")
+    bands = [(int(lo), float(share), int(n)) for lo, share, n in
+             re.findall(r"(\d+)-\s*\d+ mm\s+(\d\.\d+)\s+\((\d+) moves\)", out)]
+    assert bands, out
+    # on 40 mm the run reaches the edge before 48 mm: every step is counted once
+    steps = simulate(Config.build(**{"domain.width_mm": 40.0, "domain.height_mm": 40.0}))
+    assert sum(n for _, _, n in bands) == steps.summary["steps"]
+    # the farthest move read from the step's nodes reaches the wall, 20 mm out
+    assert bands[-1][0] >= 20
+    # while the farthest move is within 10 mm, the 10.7 mm window (2 Lambda at
+    # phi = 0.3) holds the whole pattern
+    assert bands[0] == (0, 1.0, bands[0][2])
+
+
+def test_front_profile_finds_tips_thinner_than_sides():
+    out = _run("front_profile.py")
+    side = re.search(r"\[-0\.05, \+0\.05\) /mm:\s+\d+ nodes, L " + NUMBER, out)
+    tip = re.search(r"\[\+0\.25, \+inf\) /mm:\s+\d+ nodes, L " + NUMBER, out)
+    assert side and tip, out
+    assert float(tip.group(1)) < float(side.group(1))  # Eq. 8: L_s = A / R + L_t
