@@ -121,15 +121,19 @@ def test_config_prints_a_preset(capsys):
 
 
 def test_fig9_reuses_a_run_only_of_the_same_config(tmp_path):
-    from frictional_fingers import Config, runner
-    from frictional_fingers.cli import _finished_with
+    from frictional_fingers import Config, storage
+    from frictional_fingers.sweep import finish_run
 
     config = Config.build(**{"domain.width_mm": 30, "domain.height_mm": 30,
                              "limits.max_steps": 20})
-    assert not _finished_with(tmp_path / "r", config)
-    runner.run_to_directory(config, tmp_path / "r")
-    assert _finished_with(tmp_path / "r", config)
-    assert not _finished_with(tmp_path / "r", config.replace(preset="fine"))
+    run_file = tmp_path / "r" / "run.h5"
+    first = finish_run(config, tmp_path / "r")
+    written = run_file.stat().st_mtime_ns
+    assert finish_run(config, tmp_path / "r") == first  # the finished run, not a new one
+    assert run_file.stat().st_mtime_ns == written
+    fine = config.replace(preset="fine")
+    assert finish_run(fine, tmp_path / "r")["steps"] == 20
+    assert storage.open_run(tmp_path / "r").config == fine
 
 
 def test_bad_config_file_key(tmp_path, capsys):

@@ -379,7 +379,7 @@ def _fig9(sweep_dir: Path | None, out: Path | None, columns: int,
     import matplotlib.pyplot as plt
 
     from .plotting import figure_fig9
-    from .sweep import read_results
+    from .sweep import finish_run, read_results
 
     wanted = (0.1, 0.3, 0.5)
     dirs = []
@@ -398,24 +398,13 @@ def _fig9(sweep_dir: Path | None, out: Path | None, columns: int,
         for phi in wanted:
             cfg = Config.build(preset=presets, phi=phi, name=f"fig9-phi{phi:g}")
             d = base / cfg.run_name
-            if not _finished_with(d, cfg):
-                runner.run_to_directory(cfg, d)
+            finish_run(cfg, d)
             dirs.append(d)
     fig = figure_fig9([storage.open_run(d) for d in dirs], columns)
     out = out or base / "fig9.png"
     fig.savefig(out, dpi=130)
     plt.close(fig)
     return out
-
-
-def _finished_with(directory: Path, config: Config) -> bool:
-    """Whether ``directory`` holds a finished run of exactly ``config``."""
-    if not (directory / "summary.json").exists():
-        return False
-    try:
-        return storage.open_run(directory).config == config
-    except storage.RunFileError:
-        return False
 
 
 @cli.command()
@@ -431,9 +420,9 @@ def _finished_with(directory: Path, config: Config) -> bool:
 def reproduce(out: Path, seeds: int, sets: tuple[str, ...], presets: tuple[str, ...],
               workers: int | None, scheduler: str | None) -> None:
     """The paper's Fig. 11 and Fig. 9: phi = 0.1 ... 0.5 x seeds on 100 x 100 mm."""
-    grid = {"phi": [0.1, 0.2, 0.3, 0.4, 0.5]}
     from .analysis import sweep_table
 
+    grid = {"phi": [0.1, 0.2, 0.3, 0.4, 0.5]}
     base = build_config(None, {}, sets, presets)
     rows = _do_sweep(grid, seeds, 0, base, workers, scheduler, out, False)
     fit = _fig11(out, out / "fig11.png")

@@ -73,8 +73,6 @@ def _fmt(value: Any) -> str:
 
 def run_point(config_toml: str, directory: str, seed_index: int, overrides: str) -> dict[str, Any]:
     """Run (or resume) one point into ``directory``; never raises: a failure is a row."""
-    from . import runner
-
     config = Config.from_toml(config_toml)
     row: dict[str, Any] = {"run": config.run_name, "phi": config.phi, "seed": config.seed,
                            "seed_index": seed_index, "geometry": config.domain.geometry,
@@ -82,11 +80,7 @@ def run_point(config_toml: str, directory: str, seed_index: int, overrides: str)
                            "height_mm": config.domain.height_mm, "overrides": overrides}
     out = Path(directory)
     try:
-        existing, summary = _existing(out, config)
-        if existing == "resumable":
-            summary = runner.resume_directory(out)
-        elif existing == "new":
-            summary = runner.run_to_directory(config, out)
+        summary = finish_run(config, out)
         row.update({k: summary.get(k) for k in COLUMNS if k in summary})
         row["status"] = "done"
         row["error"] = ""
@@ -96,6 +90,20 @@ def run_point(config_toml: str, directory: str, seed_index: int, overrides: str)
         if out.is_dir():
             (out / "error.txt").write_text(traceback.format_exc())
     return row
+
+
+def finish_run(config: Config, out: Path) -> dict[str, Any]:
+    """The summary of a finished run of ``config`` in ``out``: the one already
+    there, or that of the run resumed from its checkpoint, or of a new run
+    (replacing whatever the directory held)."""
+    from . import runner
+
+    existing, summary = _existing(out, config)
+    if existing == "resumable":
+        return runner.resume_directory(out)
+    if existing == "new":
+        return runner.run_to_directory(config, out)
+    return summary
 
 
 def _existing(out: Path, config: Config) -> tuple[str, dict[str, Any] | None]:
