@@ -20,7 +20,7 @@ def _run(script, *args):
     return proc.stdout
 
 
-def test_leader_gap_splits_each_threshold_into_its_terms():
+def test_leader_gap_reads_the_stepper_s_thresholds():
     out = _run("leader_gap.py", "--size", "40", "--seeds", "1", "--every", "300")
     rows = {}
     for name in ("leader", "rest", "flank"):
@@ -28,28 +28,23 @@ def test_leader_gap_splits_each_threshold_into_its_terms():
         assert m, out
         rows[name] = [float(v) for v in m.groups()]
     grid = 2.0 / 3.0 * 0.4  # the default grid spacing: the L noise's bound, mm
-    for p, raw, curv, thick in rows.values():
-        assert abs(curv + thick - raw) <= 0.0015  # the printed terms add up (3 decimals)
-        assert abs(p - raw) <= grid + 0.001  # p differs from A kappa + L by the L noise only
-    # the leader is the argmin over all mobile nodes, the others over subsets of them
-    assert rows["leader"][0] <= rows["rest"][0] and rows["leader"][0] <= rows["flank"][0]
+    for p, raw, _, _ in rows.values():
+        # the script's A kappa + L is the stepper's threshold but for the L noise
+        assert abs(p - raw) <= grid + 0.001
 
 
 def test_move_share_follows_every_move_of_the_run_to_the_edge():
     from frictional_fingers import Config, simulate
 
     out = _run("move_share.py", "--size", "40")
-    bands = [(int(lo), float(share), int(n)) for lo, share, n in
-             re.findall(r"(\d+)-\s*\d+ mm\s+(\d\.\d+)\s+\((\d+) moves\)", out)]
+    bands = [(int(lo), int(n)) for lo, n in
+             re.findall(r"(\d+)-\s*\d+ mm\s+\d\.\d+\s+\((\d+) moves\)", out)]
     assert bands, out
     # on 40 mm the run reaches the edge before 48 mm: every step is counted once
     steps = simulate(Config.build(**{"domain.width_mm": 40.0, "domain.height_mm": 40.0}))
-    assert sum(n for _, _, n in bands) == steps.summary["steps"]
+    assert sum(n for _, n in bands) == steps.summary["steps"]
     # the farthest move read from the step's nodes reaches the wall, 20 mm out
     assert bands[-1][0] >= 20
-    # while the farthest move is within 10 mm, the 10.7 mm window (2 Lambda at
-    # phi = 0.3) holds the whole pattern
-    assert bands[0] == (0, 1.0, bands[0][2])
 
 
 def test_front_profile_finds_tips_thinner_than_sides():

@@ -120,5 +120,5 @@ def test_with_a_physical_stretch_window_lambda_converges():
     of 5 % lies between the two."""
     window = {"numerics.stretch_start_mm": 1.6}
     coarse = mean_lambda(0.3, **window)
-    fine = mean_lambda(0.3, **window, **FINE, **{"noise.correlation_cells": 100})
+    fine = mean_lambda(0.3, **window, **FINE, **{"noise.correlation_mm": 50 * 2.0 / 3.0 * 0.4})
     assert abs(fine / coarse - 1) < 0.05, (coarse, fine)
