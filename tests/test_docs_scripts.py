@@ -1,7 +1,8 @@
-"""The measurement scripts of docs/validation.md run and measure what they say.
+"""The scripts of docs/validation.md run and measure what they say.
 
-They read the stepper's internal arrays, so a change of the state's layout
-would break them without failing any other test.
+Some read the stepper's internal arrays, the others run files and sweep
+directories, so a change there would break them without failing any other
+test.
 """
 
 import re
@@ -53,3 +54,41 @@ def test_front_profile_finds_tips_thinner_than_sides():
     tip = re.search(r"\[\+0\.25, \+inf\) /mm:\s+\d+ nodes, L " + NUMBER, out)
     assert side and tip, out
     assert float(tip.group(1)) < float(side.group(1))  # Eq. 8: L_s = A / R + L_t
+
+
+def test_cell_reach_reads_each_run_s_final_interface(tmp_path):
+    from frictional_fingers import Config, Simulation
+    from frictional_fingers.cli import main
+    from frictional_fingers.sweep import read_results
+
+    out = tmp_path / "noz"
+    main(["sweep", "--geometry", "nozzle", "--phi", "0.3", "--seeds", "2", "--width", "30",
+          "--height", "30", "--out", str(out), "--workers", "1", "--quiet"])
+    text = _run("cell_reach.py", str(out), "--into", "10")
+    reach = [float(v) for v in re.findall(r"reach\s+" + NUMBER + " mm", text)]
+    assert len(reach) == 2, text
+    # the reach of a run is its final interface's farthest point from the inlet
+    # wall, read again here from the same runs done afresh
+    for row, got in zip(read_results(out), reach):
+        sim = Simulation(Config.from_written((out / row["run"] / "config.toml").read_text()))
+        sim.run()
+        assert abs(got - sim.chain_xy[:, 1].max()) < 0.05  # printed to 0.1 mm
+
+
+def test_deposit_figure_draws_the_four_readings(tmp_path):
+    from frictional_fingers import Config, simulate
+    from frictional_fingers.sweep import run_seed
+
+    image = tmp_path / "deposit.png"
+    text = _run("deposit_figure.py", "--out", str(image), "--size", "40")
+    assert image.stat().st_size > 10_000
+    lam = {(label.strip(), float(phi)): float(v) for label, phi, v in
+           re.findall(r"^(.+?)\s+phi (\d\.\d): Lambda " + NUMBER, text, re.M)}
+    assert len(lam) == 12, text
+    # the third row is the defaults
+    for phi in (0.1, 0.3, 0.5):
+        default = simulate(Config.build(phi=phi, seed=run_seed(0, 0), **{
+            "domain.width_mm": 40.0, "domain.height_mm": 40.0}))
+        assert abs(lam["wedge + front stretch", phi] - default.lambda_mm) < 0.005
+    # section 1: beads given to the link even the front out and broaden the fingers
+    assert lam["link", 0.3] > lam["wedge + front stretch", 0.3]
