@@ -25,13 +25,17 @@ def test_leader_gap_reads_the_stepper_s_thresholds():
     out = _run("leader_gap.py", "--size", "40", "--seeds", "1", "--every", "300")
     rows = {}
     for name in ("leader", "rest", "flank"):
-        m = re.search(rf"{name}\s+p {NUMBER}\s+A kappa \+ L {NUMBER} = {NUMBER} \+ {NUMBER}", out)
+        m = re.search(rf"{name}\s+p {NUMBER}\s+A kappa \+ L {NUMBER} = {NUMBER} \+ {NUMBER}"
+                      rf"\s+normal column {NUMBER}", out)
         assert m, out
         rows[name] = [float(v) for v in m.groups()]
     grid = 2.0 / 3.0 * 0.4  # the default grid spacing: the L noise's bound, mm
-    for p, raw, _, _ in rows.values():
+    for p, raw, _, thick, column in rows.values():
         # the script's A kappa + L is the stepper's threshold but for the L noise
         assert abs(p - raw) <= grid + 0.001
+        # the cell where the normal leaves the compact front is a link candidate
+        # (within a cell of the normal), so the nearest one is no farther
+        assert thick <= column + grid
 
 
 def test_move_share_follows_every_move_of_the_run_to_the_edge():

@@ -10,8 +10,9 @@ cheapest node farther than 2 Lambda (theory) from it, the rest of the
 pattern, and with the cheapest straight node (|kappa| < 0.05 /mm) 0.5-2
 Lambda from it, the leading finger's flank. It prints the means over all
 snapshots of the threshold p, its noise-free part A kappa + L and that
-part's two terms (mm), the flank's median L, and how often the rest is
-within 0.05 mm of the leader (for docs/validation.md, section 5). Reads
+part's two terms (mm), the depth of the compact front straight along each
+one's normal, the flank's median L, and how often the rest is within
+0.05 mm of the leader (for docs/validation.md, section 5). Reads
 the stepper's arrays, so it follows the internals, not the public API.
 """
 
@@ -20,13 +21,28 @@ import argparse
 import numpy as np
 
 from frictional_fingers import Config, Simulation, stepper, theory
-from frictional_fingers.chain import DIST, KAPPA, KEY, MOBILE, STATE, X, Y
+from frictional_fingers.chain import DIST, KAPPA, KEY, MOBILE, NX, NY, STATE, X, Y
 from frictional_fingers.cli import _parse_sets
 
 
+def normal_column(sim: Simulation, nf: np.ndarray, node: int, step_mm: float = 0.01) -> float:
+    """Depth (mm) of the compact front along the node's outward normal: the
+    distance to the first liquid cell with f < 1 (NaN if none in the domain)."""
+    f, air, dg = sim.concentration, sim.air_mask, sim.grid_mm
+    x, y, nx, ny = nf[node, X], nf[node, Y], nf[node, NX], nf[node, NY]
+    for s in np.arange(0.0, min(f.shape) * dg, step_mm):
+        i, j = int((x + s * nx) / dg), int((y + s * ny) / dg)
+        if not (0 <= i < f.shape[1] and 0 <= j < f.shape[0]):
+            break
+        if not air[j, i] and f[j, i] < 1.0:
+            return float(s)
+    return np.nan
+
+
 def snapshot(sim: Simulation, lambda_mm: float, a_mm2: float):
-    """(leader, rest, flank) rows of (p, A kappa + L, A kappa, L) and the
-    flank's median L (NaN rows where there is no such node), or None."""
+    """(leader, rest, flank) rows of (p, A kappa + L, A kappa, L, normal
+    column) and the flank's median L (NaN rows where there is no such
+    node), or None."""
     st = tuple(np.copy(x) if isinstance(x, np.ndarray) else x for x in sim._st)
     nf, ni = st[0], st[1]
     ids = sim.node_ids
@@ -44,13 +60,13 @@ def snapshot(sim: Simulation, lambda_mm: float, a_mm2: float):
     flank = (dist > 0.5 * lambda_mm) & ~far & (np.abs(nf[mob, KAPPA]) < 0.05)
     if not far.any():
         return None
-    rows = [(p[j], curv[j] + thick[j], curv[j], thick[j])
-            for j in (lead, int(np.argmin(np.where(far, p, np.inf))))]
+    picks = [lead, int(np.argmin(np.where(far, p, np.inf)))]
     if flank.any():
-        j = int(np.argmin(np.where(flank, p, np.inf)))
-        rows.append((p[j], curv[j] + thick[j], curv[j], thick[j]))
-    else:
-        rows.append((np.nan,) * 4)
+        picks.append(int(np.argmin(np.where(flank, p, np.inf))))
+    rows = [(p[j], curv[j] + thick[j], curv[j], thick[j], normal_column(sim, nf, mob[j]))
+            for j in picks]
+    if not flank.any():
+        rows.append((np.nan,) * 5)
     return rows, float(np.median(thick[flank])) if flank.any() else np.nan
 
 
@@ -81,7 +97,8 @@ def main():
           f"{' '.join(args.sets)}")
     for name, k in (("leader", 0), ("rest", 1), ("flank", 2)):
         m = np.nanmean(r[:, k], axis=0)
-        print(f"  {name:6s}  p {m[0]:.3f}   A kappa + L {m[1]:.3f} = {m[2]:.3f} + {m[3]:.3f}")
+        print(f"  {name:6s}  p {m[0]:.3f}   A kappa + L {m[1]:.3f} = {m[2]:.3f} + {m[3]:.3f}"
+              f"   normal column {m[4]:.3f}")
     print(f"  flank's median L {np.nanmean(flank_l):.3f} mm (Eq. 8: L_s = u Lambda = "
           f"{cfg.phi / (1 - cfg.phi) * lam:.3f} mm)")
     print(f"  rest within 0.05 mm of the leader in {close:.0%} of the snapshots")
