@@ -136,6 +136,23 @@ def test_fig9_reuses_a_run_only_of_the_same_config(tmp_path):
     assert storage.open_run(tmp_path / "r").config == fine
 
 
+def test_sweep_redoes_a_run_another_package_version_wrote(tmp_path):
+    import h5py
+
+    from frictional_fingers import Config, __version__, storage
+    from frictional_fingers.sweep import finish_run
+
+    config = Config.build(**{"domain.width_mm": 30, "domain.height_mm": 30,
+                             "limits.max_steps": 20})
+    run_file = tmp_path / "r" / "run.h5"
+    finish_run(config, tmp_path / "r")
+    with h5py.File(run_file, "r+") as f:
+        f.attrs["package_version"] = "0.0.1"
+    finish_run(config, tmp_path / "r")
+    # the run was done again by this version, not taken from the old file
+    assert storage.open_run(run_file).attrs["package_version"] == __version__
+
+
 def test_bad_config_file_key(tmp_path, capsys):
     path = tmp_path / "run.toml"
     path.write_text("[noise]\namplitude = 2\n")

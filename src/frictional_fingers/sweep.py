@@ -2,8 +2,8 @@
 
 Each run writes its own run directory under the sweep directory and returns
 one row of ``results.csv``. Re-running a sweep skips finished runs (same
-config), resumes unfinished ones from their checkpoint and redoes failed
-ones. Seeds are derived from the sweep seed and the seed index only, so a run
+config and package version), resumes unfinished ones from their checkpoint
+and redoes failed ones. Seeds are derived from the sweep seed and the seed index only, so a run
 in a sweep equals the same run alone (``fingers run --seed <its seed>``).
 """
 
@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from . import __version__
 from .config import Config
 
 RESULTS = "results.csv"
@@ -95,7 +96,9 @@ def run_point(config_toml: str, directory: str, seed_index: int, overrides: str)
 def finish_run(config: Config, out: Path) -> dict[str, Any]:
     """The summary of a finished run of ``config`` in ``out``: the one already
     there, or that of the run resumed from its checkpoint, or of a new run
-    (replacing whatever the directory held)."""
+    (replacing whatever the directory held, including a run of the same
+    config written by another version of the package, whose simulator may
+    differ)."""
     from . import runner
 
     existing, summary = _existing(out, config)
@@ -116,6 +119,8 @@ def _existing(out: Path, config: Config) -> tuple[str, dict[str, Any] | None]:
         if stored != config:
             return "new", None
         data = open_run(out)
+        if data.attrs.get("package_version") != __version__:
+            return "new", None
         if data.finished:
             return "finished", data.summary
         data.checkpoint()
