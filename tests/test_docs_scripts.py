@@ -96,3 +96,19 @@ def test_deposit_figure_draws_the_four_readings(tmp_path):
         assert abs(lam["wedge + front stretch", phi] - default.lambda_mm) < 0.005
     # section 1: beads given to the link even the front out and broaden the fingers
     assert lam["link", 0.3] > lam["wedge + front stretch", 0.3]
+
+
+def test_handovers_cuts_the_moves_where_they_jump_away():
+    import importlib.util
+
+    import numpy as np
+
+    spec = importlib.util.spec_from_file_location("handovers", SCRIPTS / "handovers.py")
+    handovers = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(handovers)
+    # 100 moves along x, a jump of 30 mm, 10 moves there, then back near the first site
+    xy = np.array([(0.1 * t, 0.0) for t in range(100)] + [(40.0, 0.0)] * 10
+                  + [(9.95, 0.0)] * 5)
+    assert handovers.episodes(xy, window=10.0) == [(0, 100), (100, 110), (110, 115)]
+    out = _run("handovers.py", "--size", "40", "--seeds", "1")
+    assert re.search(r"\d+ handovers; moves per episode: median \d+", out), out
