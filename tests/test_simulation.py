@@ -413,6 +413,8 @@ def test_max_steps_zero_means_no_limit():
         {"numerics.deposit": "link"},
         {"numerics.deposit": "wedge_front"},
         {"numerics.front_stretch": False},
+        {"numerics.front_stretch_area": "annulus"},
+        {"numerics.curvature_fit": "least_squares"},
         {"numerics.stretch_length": "spacing"},
         {"numerics.stretch_length": "move"},
         {"model.yield_law": "janssen", "model.janssen_length_mm": 2.0},
@@ -668,6 +670,16 @@ def test_tips_thinner_than_sides_as_eq8_says():
                                       "numerics.deposit": "link"})
     assert abs(stretched / expected - 1) < 0.20
     assert stretched < 0.65 < wedge < 0.77 < link
+
+
+def test_annulus_passes_on_only_what_the_normals_leave_out():
+    """``front_stretch_area = "annulus"`` passes on L (L kappa / 2) per length of
+    stretch instead of L: about a fifth as much at a tip (L kappa ~ 0.3-0.4),
+    so its tips are nearly as thick as with no stretch at all (tip / side
+    0.688 at seed 0 against 0.556 with L and 0.753 without)."""
+    annulus = tip_over_side_thickness(**{"numerics.front_stretch_area": "annulus"})
+    assert tip_over_side_thickness() + 0.05 < annulus < tip_over_side_thickness(
+        **{"numerics.front_stretch": False}) + 0.02
 
 
 # --------------------------------------------------------------------------

@@ -10,6 +10,7 @@ from frictional_fingers.spline import (
     chord_parameters,
     curvature_at,
     evaluate,
+    lsq_curvature_at,
     second_derivatives,
 )
 
@@ -144,3 +145,41 @@ def test_curvature_invariant_under_rigid_motion(radius, theta0, rot, dx, dy, ccw
     # the tangent turns with the curve
     np.testing.assert_allclose([tx, ty], [c * tx_ref - s * ty_ref, s * tx_ref + c * ty_ref],
                                atol=1e-9)
+
+
+@pytest.mark.parametrize("radius", [1.0, 2.0, 5.0, 20.0])
+@pytest.mark.parametrize("k", [2, 4, 6])
+@pytest.mark.parametrize("ccw", [True, False])
+def test_least_squares_curvature_of_circle(radius, k, ccw):
+    x, y, th = _circle(radius, theta0=0.3, ccw=ccw, k=k)
+    kappa, tx, ty = lsq_curvature_at(x, y, 2 * k + 1, k)
+    sign = 1.0 if ccw else -1.0
+    # a cubic in the chord parameter flattens a circular arc: measured
+    # kappa R - 1 = -(0.052..0.092) (k delta / R)^2 over these radii and
+    # stencils, so 0.1 (k delta / R)^2 bounds it with a margin
+    assert abs(sign * kappa * radius - 1.0) < 0.1 * (k * DELTA / radius) ** 2
+    want = sign * np.array([-np.sin(th), np.cos(th)])
+    np.testing.assert_allclose([tx, ty], want, rtol=0, atol=1e-12)
+
+
+@settings(deadline=None, max_examples=60)
+@given(angle=st.floats(0, 2 * np.pi), x0=st.floats(-5, 5), y0=st.floats(-5, 5),
+       gaps=st.lists(st.floats(0.05, 2.0), min_size=8, max_size=8))
+def test_least_squares_straight_line_has_zero_curvature(angle, x0, y0, gaps):
+    s = np.concatenate([[0.0], np.cumsum(gaps)])
+    kappa, tx, ty = lsq_curvature_at(x0 + s * np.cos(angle), y0 + s * np.sin(angle), 9, 4)
+    assert abs(kappa) < 1e-9
+    np.testing.assert_allclose([tx, ty], [np.cos(angle), np.sin(angle)], atol=1e-12)
+
+
+def test_least_squares_curvature_spreads_a_kink():
+    # one node of a straight chain pushed out by a tenth of the spacing: the
+    # interpolating spline bends sharply there (kappa = -1.10 /mm, A kappa = -4 mm),
+    # the least-squares cubic of the nine nodes hardly (-0.011 /mm)
+    x = np.linspace(-4 * DELTA, 4 * DELTA, 9)
+    y = np.zeros(9)
+    y[4] = 0.1 * DELTA
+    interpolating = curvature_at(x, y, 9, 4)[0]
+    smoothed = lsq_curvature_at(x, y, 9, 4)[0]
+    assert interpolating < -1.0
+    assert -0.02 < smoothed < 0.0

@@ -106,6 +106,10 @@ class Numerics(_Section):
         "mobile for it to move (odd; segment_nodes or more: all, the paper's rule)"
     )
     curvature_neighbours: int = Field(4, ge=2, le=10, description="spline neighbours per side")
+    curvature_fit: Literal["interpolating", "least_squares"] = Field(
+        "interpolating", description="curvature from the cubic spline through the node and "
+        "its neighbours, or from their least-squares cubic (FITPACK's default smoothing)"
+    )
     sector_deg: float = Field(90.0, gt=0, le=360, description="opening of the link sector, deg")
     max_thickness_mm: float | None = Field(None, gt=0, description="link range L_max (Lambda)")
     max_thickness_factor: float = Field(
@@ -123,6 +127,11 @@ class Numerics(_Section):
     )
     front_stretch: bool = Field(
         True, description="the front a move stretches passes its beads to the sides"
+    )
+    front_stretch_area: Literal["thickness", "annulus"] = Field(
+        "thickness", description="area the stretched front passes on per length dl: L dl "
+        "(thickness), or only the part of Eq. 10's annulus that pushing along the normals "
+        "leaves out, L (L kappa / 2) dl (annulus)"
     )
     stretch_start_mm: float | None = Field(
         None, gt=0, description="chain distance from the moved node at which the stretched "

@@ -170,7 +170,8 @@ class Simulation:
         p[S.P_A] = c.model.a_mm2
         p[S.P_LMAX] = c.max_thickness
         p[S.P_COS_HALF] = np.cos(np.radians(num.sector_deg) / 2.0)
-        p[S.P_FRONT_STRETCH] = float(num.front_stretch)
+        p[S.P_FRONT_STRETCH] = (0.0 if not num.front_stretch
+                                 else 2.0 if num.front_stretch_area == "annulus" else 1.0)
         p[S.P_STRETCH_START] = num.stretch_start_mm or 0.0
         p[S.P_LNOISE] = num.thickness_noise * num.grid_mm
         p[S.P_WIDTH] = c.domain.width_mm
@@ -193,6 +194,7 @@ class Simulation:
         p[S.I_MAX_NEW] = 4 * num.segment_nodes
         p[S.I_DEPOSIT] = stepper.DEPOSITS[num.deposit]
         p[S.I_PINNED] = int(self.config.domain.end_nodes == "pinned")
+        p[S.I_CURVE_FIT] = int(num.curvature_fit == "least_squares")
         return p
 
     # -- stepping ----------------------------------------------------------

@@ -134,3 +134,63 @@ def curvature_with(x, y, n, c, work):
     speed = np.sqrt(dx * dx + dy * dy)
     kappa = (dx * ddy - dy * ddx) / (speed * speed * speed)
     return kappa, dx / speed, dy / speed
+
+
+@njit(cache=True)
+def lsq_curvature_at(x, y, n, c):
+    """Curvature (1/mm) and unit tangent at point c of the least-squares cubic
+    through n >= 4 points, parameterised by chord length (what FITPACK's
+    ``splprep`` returns with its default smoothing, s = m - sqrt(2 m), for a
+    few points: the smoothest spline within s, a single cubic)."""
+    return lsq_curvature_with(x, y, n, c, np.empty((8, n)))
+
+
+@kernel
+def lsq_curvature_with(x, y, n, c, work):
+    """:func:`lsq_curvature_at` with caller-provided scratch ``work[8, >= n]``."""
+    t = work[0]
+    chord_parameters(x, y, n, t)
+    t0 = t[c]
+    h = max(t[n - 1] - t0, t0 - t[0])
+    # normal equations in s = (t - t0) / h: a[r, q] = sum s^(r+q), right-hand sides bx, by
+    a = work[1:5, :4]
+    bx = work[5, :4]
+    by = work[6, :4]
+    a[:, :] = 0.0
+    bx[:] = 0.0
+    by[:] = 0.0
+    for i in range(n):
+        s = (t[i] - t0) / h
+        pr = 1.0
+        for r in range(4):
+            pq = pr
+            for q in range(4):
+                a[r, q] += pq
+                pq *= s
+            bx[r] += x[i] * pr
+            by[r] += y[i] * pr
+            pr *= s
+    for col in range(4):  # Gauss-Jordan with partial pivoting
+        piv = col
+        for r in range(col + 1, 4):
+            if abs(a[r, col]) > abs(a[piv, col]):
+                piv = r
+        if piv != col:
+            for q in range(4):
+                a[col, q], a[piv, q] = a[piv, q], a[col, q]
+            bx[col], bx[piv] = bx[piv], bx[col]
+            by[col], by[piv] = by[piv], by[col]
+        for r in range(4):
+            if r != col:
+                f = a[r, col] / a[col, col]
+                for q in range(col, 4):
+                    a[r, q] -= f * a[col, q]
+                bx[r] -= f * bx[col]
+                by[r] -= f * by[col]
+    dx = bx[1] / a[1, 1] / h
+    dy = by[1] / a[1, 1] / h
+    ddx = 2.0 * bx[2] / a[2, 2] / (h * h)
+    ddy = 2.0 * by[2] / a[2, 2] / (h * h)
+    speed = np.sqrt(dx * dx + dy * dy)
+    kappa = (dx * ddy - dy * ddx) / (speed * speed * speed)
+    return kappa, dx / speed, dy / speed

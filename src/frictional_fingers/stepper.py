@@ -59,7 +59,7 @@ from .field import (
 from .jit import kernel
 from .laws import threshold
 from .rng import uniform
-from .spline import curvature_with, evaluate, solve_second_derivatives
+from .spline import curvature_with, evaluate, lsq_curvature_with, solve_second_derivatives
 
 # float parameters
 (P_SPACING, P_GRID, P_MOVE, P_STRETCH, P_A, P_LMAX, P_COS_HALF, P_LNOISE, P_WIDTH,
@@ -68,10 +68,12 @@ from .spline import curvature_with, evaluate, solve_second_derivatives
 N_PRM = 17  # P_STRETCH_START: 0 = unset (checkpoints of 16 entries predate it)
 # integer parameters
 (I_HALF, I_CURVE, I_LAW, I_NOISE_MODE, I_MAX_NEW, I_STOP_WALLS, I_DEPOSIT, I_PINNED,
- I_MOBILE_HALF) = range(9)
-N_IPRM = 9  # I_STOP_WALLS: bit w set if reaching wall w ends the run; I_PINNED: 1 if the
+ I_MOBILE_HALF, I_CURVE_FIT) = range(10)
+N_IPRM = 10  # I_STOP_WALLS: bit w set if reaching wall w ends the run; I_PINNED: 1 if the
 # end nodes of an open chain stay where they are; I_MOBILE_HALF: the nodes on each side
-# of the centre that must be mobile for a segment to move (checkpoints of 8 predate it)
+# of the centre that must be mobile for a segment to move (checkpoints of 8 predate it);
+# I_CURVE_FIT: 1 if curvature and normal come from the least-squares cubic (checkpoints
+# of 9 predate it)
 # when the thickness noise is drawn
 PER_NODE, PER_MOVE, PER_EVALUATION, PER_UPDATE = 0, 1, 2, 3
 NOISE_MODES = {"per_node": PER_NODE, "per_move": PER_MOVE, "per_evaluation": PER_EVALUATION,
@@ -216,7 +218,10 @@ def update_geometry(st, node):
     xs = ws[W_GX]
     ys = ws[W_GY]
     _gather(nf, ni, st[4], st[11], node, k, xs, ys)
-    kappa, tx, ty = curvature_with(xs, ys, 2 * k + 1, k, ws[W_GWORK:W_GWORK + 8])
+    if st[12][I_CURVE_FIT] == 1:
+        kappa, tx, ty = lsq_curvature_with(xs, ys, 2 * k + 1, k, ws[W_GWORK:W_GWORK + 8])
+    else:
+        kappa, tx, ty = curvature_with(xs, ys, 2 * k + 1, k, ws[W_GWORK:W_GWORK + 8])
     nf[node, KAPPA] = kappa
     nf[node, NX] = ty
     nf[node, NY] = -tx
@@ -1101,19 +1106,27 @@ def step(st):
     moved, deficit = sweep_cells(st, cells, dareas, count, wx, wy, first, n, masses)
     stretch = prm[P_FRONT_STRETCH] > 0.0 and new_length > old_length
     thick = 0.0  # mean front thickness of the moving nodes (read before they move), mm
+    kbar = 0.0  # their mean curvature, 1/mm
     if stretch:
         for r in range(n_moving):
             # a stagnant node (moved along when I_MOBILE_HALF < I_HALF) has no
             # free cell within L_max: its front is at least that thick
             mobile = ni[moving[r], STATE] == MOBILE
             thick += (st[0][moving[r], DIST] if mobile else prm[P_LMAX]) / n_moving
+            kbar += st[0][moving[r], KAPPA] / n_moving
+    # passed-on area per length of stretch: the front's thickness L, or (annulus)
+    # only what Eq. 10's annulus adds to the front pushed along the normals,
+    # L * L kappa / 2
+    per_length = thick
+    if prm[P_FRONT_STRETCH] > 1.5:
+        per_length = thick * max(0.0, 0.5 * thick * kbar)
     _replace(st, moving, n_moving, wx, wy, first, n, before, after)
     ids = wi[WI_IDS, :n]
     for j in range(n):
         update_geometry(st, ids[j])
     if stretch:
         _shed_stretched_front(st, ids, masses, n, before, after,
-                              thick * (new_length - old_length) / (prm[P_GRID] * prm[P_GRID]),
+                              per_length * (new_length - old_length) / (prm[P_GRID] * prm[P_GRID]),
                               thick)
     deposit(st, ids, masses, n)
     if deficit > 0.0:
