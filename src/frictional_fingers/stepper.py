@@ -65,7 +65,8 @@ from .spline import curvature_with, evaluate, lsq_curvature_with, solve_second_d
 (P_SPACING, P_GRID, P_MOVE, P_STRETCH, P_A, P_LMAX, P_COS_HALF, P_LNOISE, P_WIDTH,
  P_HEIGHT, P_MARGIN, P_JANSSEN, P_GRADIENT, P_EX, P_EY, P_FRONT_STRETCH,
  P_STRETCH_START) = range(17)
-N_PRM = 17  # P_STRETCH_START: 0 = unset (checkpoints of 16 entries predate it)
+N_PRM = 17  # P_STRETCH_START: 0 = unset (checkpoints of 16 entries predate it);
+# P_FRONT_STRETCH: 0 no stretched front, 1 passed on L per length, 2 the annulus's excess
 # integer parameters
 (I_HALF, I_CURVE, I_LAW, I_NOISE_MODE, I_MAX_NEW, I_STOP_WALLS, I_DEPOSIT, I_PINNED,
  I_MOBILE_HALF, I_CURVE_FIT) = range(10)

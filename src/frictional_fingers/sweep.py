@@ -3,8 +3,9 @@
 Each run writes its own run directory under the sweep directory and returns
 one row of ``results.csv``. Re-running a sweep skips finished runs (same
 config and package version), resumes unfinished ones from their checkpoint
-and redoes failed ones. Seeds are derived from the sweep seed and the seed index only, so a run
-in a sweep equals the same run alone (``fingers run --seed <its seed>``).
+and redoes failed ones. Seeds are derived from the sweep seed and the seed
+index only, so a run in a sweep equals the same run alone (``fingers run
+--seed <its seed>``).
 """
 
 from __future__ import annotations
