@@ -153,6 +153,11 @@ def test_presets_sit_between_the_file_and_the_overrides():
         ({"limits.max_steps": -3}, ["limits.max_steps = -3", ">= 0"]),
         ({"phi": "abc"}, ["phi = 'abc'", "valid number"]),
         ({"domain.initial_radius_mm": 0.3}, ["domain.initial_radius_mm = 0.3", "too few"]),
+        # 17 nodes are enough for a segment, but a move's spline through the nodes
+        # five away would wrap around more than half the disc (such runs stopped
+        # after 3 steps with every segment frozen)
+        ({"domain.initial_radius_mm": 1.1}, ["domain.initial_radius_mm = 1.1",
+                                              "must be > 1.27 mm"]),
         ({"noise.correlation_mm": 0.1}, ["noise.correlation_mm = 0.1", "> 0.133333 mm"]),
         ({"noise.correlation_mm": -1}, ["noise.correlation_mm = -1", "> 0"]),
     ],

@@ -236,6 +236,16 @@ class Config(_Section):
                 f"few for a segment of {self.numerics.segment_nodes} (needs {need_n}); use a "
                 "larger radius or a smaller node spacing"
             )
+        # the target spline of a move runs through the nodes half + 2 away on either
+        # side of the centre: on a circle of air they must lie less than a quarter
+        # turn away, or the spline folds back and the first moves are refused
+        arc = 2 * (self.numerics.segment_nodes // 2 + 2) * spacing
+        if d.geometry != "line" and arc >= np.pi * r:
+            raise ValueError(
+                f"domain.initial_radius_mm = {r:g}: a move's spline spans {arc:g} mm of "
+                f"the initial circle, half of it or more; must be > {arc / np.pi:.3g} mm "
+                "(or use a smaller node spacing)"
+            )
         if self.noise_cells < 1:
             raise ValueError(
                 f"noise.correlation_mm = {self.noise.correlation_mm:g}: rounds to no grid "
