@@ -625,17 +625,20 @@ def test_stretched_front_from_a_physical_distance():
 
 
 def test_a_checkpoint_from_before_a_new_parameter_resumes():
-    """Checkpoints written before P_STRETCH_START and I_MOBILE_HALF were added
-    hold 16 float and 8 integer parameters; they resume with the config's
-    values for the new ones (a run file's config gives the whole segment for
-    mobile_nodes, Config.from_written) and continue bit for bit."""
+    """Checkpoints written before P_STRETCH_START, I_MOBILE_HALF and C_EDGE
+    were added hold 16 float and 8 integer parameters and 13 counters; they
+    resume with the config's values for the new parameters (a run file's
+    config gives the whole segment for mobile_nodes, Config.from_written) and
+    zero for the new counters, and continue bit for bit."""
     cfg = Config.build(phi=0.3, seed=4, **TINY, **{"numerics.mobile_nodes": 7})
     sim = Simulation(cfg)
     sim.step(300)
-    state = sim.state()
-    old = {**state, "prm": state["prm"][:16].copy(), "iprm": state["iprm"][:8].copy()}
+    state, copy = sim.state(), sim.state()  # from_state takes the arrays over: two copies
+    old = {**copy, "prm": copy["prm"][:16], "iprm": copy["iprm"][:8],
+           "cnt": copy["cnt"][:13], "acc": copy["acc"][:4]}
     a, b = Simulation.from_state(cfg, state), Simulation.from_state(cfg, old)
     assert len(b._st[IX["prm"]]) == stepper.N_PRM and len(b._st[IX["iprm"]]) == stepper.N_IPRM
+    assert len(b._st[IX["cnt"]]) == stepper.N_CNT and len(b._st[IX["acc"]]) == stepper.N_ACC
     assert b._st[IX["iprm"]][stepper.I_MOBILE_HALF] == 3
     a.step(500)
     b.step(500)
@@ -759,3 +762,26 @@ def test_a_chain_longer_than_the_scratch_rows_starts_and_runs():
     sim.step(200)
     assert sim.steps == 200
     assert abs(sim.mass_mm2 - sim.mass_initial) / sim.mass_initial < MASS_RTOL
+
+
+def test_edge_stop_air_grows_on_after_the_front_reaches_a_wall():
+    """With ``domain.edge_stop = "air"`` a front that reaches a wall piles up
+    against it and the run goes on; until then it is the default run bit for
+    bit, so the summary's Lambda (taken when the front first reached a wall)
+    is the default run's, and lambda_end_mm is the pattern's at the end."""
+    cfg = Config.build(phi=0.5, seed=0, **{"domain.width_mm": 40.0, "domain.height_mm": 40.0})
+    front = Simulation(cfg)
+    assert front.run() == "edge"
+    air = Simulation(cfg.replace(**{"domain.edge_stop": "air"}))
+    air.step(front.steps)
+    np.testing.assert_array_equal(air.chain_xy, front.chain_xy)
+    np.testing.assert_array_equal(air.concentration, front.concentration)
+    air.run()
+    s, f = air.summary(), front.summary()
+    assert s["edge_step"] == f["edge_step"] == front.steps < s["steps"]
+    assert s["lambda_mm"] == pytest.approx(f["lambda_mm"], rel=1e-9)
+    assert s["lambda_end_mm"] == pytest.approx(s["air_area_mm2"] / s["perimeter_mm"])
+    assert s["air_area_mm2"] > 2 * f["air_area_mm2"]  # it kept growing
+    assert s["mass_relative_drift"] < MASS_RTOL and s["self_crossings"] == 0
+    xy = air.chain_xy  # nothing left the domain
+    assert xy.min() >= 0.0 and xy.max() <= 40.0

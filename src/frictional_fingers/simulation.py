@@ -63,10 +63,13 @@ class Simulation:
         if _state is None:
             _state = self._initial_state()
         names = STATE_ARRAYS
-        for key, params in (("prm", self._float_params), ("iprm", self._int_params)):
+        zeros = {"cnt": lambda: np.zeros(S.N_CNT, np.int64), "acc": lambda: np.zeros(S.N_ACC)}
+        for key, params in (("prm", self._float_params), ("iprm", self._int_params),
+                            *zeros.items()):
             full = params()
-            if len(_state[key]) < len(full):  # a checkpoint from before a parameter was
-                full[:len(_state[key])] = _state[key]  # added: the config's value for it
+            if len(_state[key]) < len(full):  # a checkpoint from before a parameter or a
+                full[:len(_state[key])] = _state[key]  # counter was added: the config's
+                # value for it, or zero
                 _state = {**_state, key: full}
         self._st = tuple(_state[k] for k in names) + stepper.scratch()
         self.rng_state = self._st[names.index("rng")]
@@ -80,7 +83,8 @@ class Simulation:
     @classmethod
     def from_state(cls, config: Config, state: dict[str, Any]) -> Simulation:
         """Rebuild a simulation from :meth:`state` (a checkpoint); it continues
-        exactly as the original would have."""
+        exactly as the original would have. It works on the state's arrays
+        (no copy): rebuild two simulations from two states."""
         return cls(config, _state=state)
 
     def state(self) -> dict[str, Any]:
@@ -195,6 +199,7 @@ class Simulation:
         p[S.I_DEPOSIT] = stepper.DEPOSITS[num.deposit]
         p[S.I_PINNED] = int(self.config.domain.end_nodes == "pinned")
         p[S.I_CURVE_FIT] = int(num.curvature_fit == "least_squares")
+        p[S.I_EDGE_AIR] = int(self.config.domain.edge_stop == "air")
         return p
 
     # -- stepping ----------------------------------------------------------
@@ -396,6 +401,12 @@ class Simulation:
         # a pocket is at least a square of the finger's half-width
         pockets, pocket_area = sediment_pockets(self.air_mask, self.concentration,
                                                 cfg.numerics.grid_mm, lambda_theory ** 2)
+        acc = self._st[5]
+        edge_step = int(cnt[S.C_EDGE])
+        if 0 < edge_step < self.steps:  # grown on after its front first reached a wall
+            lam = float(acc[S.A_EDGE_AREA] / acc[S.A_EDGE_PERIM])
+        else:
+            lam = area / perimeter
         return {
             "name": cfg.run_name,
             "phi": cfg.phi,
@@ -408,7 +419,9 @@ class Simulation:
             "stagnant_nodes": self.n_stagnant,
             "air_area_mm2": area,
             "perimeter_mm": perimeter,
-            "lambda_mm": area / perimeter,
+            "lambda_mm": lam,
+            "lambda_end_mm": area / perimeter,
+            "edge_step": edge_step,
             "lambda_theory_mm": lambda_theory,
             "finger_tips": finger_tips(xy, self.closed, lambda_theory),
             "pockets": pockets,

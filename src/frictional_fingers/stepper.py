@@ -69,12 +69,13 @@ N_PRM = 17  # P_STRETCH_START: 0 = unset (checkpoints of 16 entries predate it);
 # P_FRONT_STRETCH: 0 no stretched front, 1 passed on L per length, 2 the annulus's excess
 # integer parameters
 (I_HALF, I_CURVE, I_LAW, I_NOISE_MODE, I_MAX_NEW, I_STOP_WALLS, I_DEPOSIT, I_PINNED,
- I_MOBILE_HALF, I_CURVE_FIT) = range(10)
-N_IPRM = 10  # I_STOP_WALLS: bit w set if reaching wall w ends the run; I_PINNED: 1 if the
+ I_MOBILE_HALF, I_CURVE_FIT, I_EDGE_AIR) = range(11)
+N_IPRM = 11  # I_STOP_WALLS: bit w set if reaching wall w ends the run; I_PINNED: 1 if the
 # end nodes of an open chain stay where they are; I_MOBILE_HALF: the nodes on each side
 # of the centre that must be mobile for a segment to move (checkpoints of 8 predate it);
 # I_CURVE_FIT: 1 if curvature and normal come from the least-squares cubic (checkpoints
-# of 9 predate it)
+# of 9 predate it); I_EDGE_AIR: 1 if only the air, not its front, reaching a stop wall
+# ends the run (checkpoints of 10 predate it)
 # when the thickness noise is drawn
 PER_NODE, PER_MOVE, PER_EVALUATION, PER_UPDATE = 0, 1, 2, 3
 NOISE_MODES = {"per_node": PER_NODE, "per_move": PER_MOVE, "per_evaluation": PER_EVALUATION,
@@ -84,14 +85,17 @@ TO_LINK, TO_WEDGE, TO_WEDGE_FRONT = 0, 1, 2
 DEPOSITS = {"link": TO_LINK, "wedge": TO_WEDGE, "wedge_front": TO_WEDGE_FRONT}
 # counters
 (C_STEP, C_HEAD, C_NODES, C_HEAP, C_FREE, C_STOP, C_STAGNANT, C_DEFICIT,
- C_FALLBACK, C_TAIL, C_WALL_HEAD, C_WALL_TAIL, C_REJECTED) = range(13)
-N_CNT = 13
+ C_FALLBACK, C_TAIL, C_WALL_HEAD, C_WALL_TAIL, C_REJECTED, C_EDGE) = range(14)
+N_CNT = 14  # C_EDGE: the step at which the air or its front first reached a stop wall
+# (0: not yet; checkpoints of 13 predate it)
 # walls: x = 0, x = W, y = 0, y = H; an open chain's ends lie on walls
 LEFT, RIGHT, BOTTOM, TOP = 0, 1, 2, 3
 # running totals: air area (mm^2), perimeter (mm), threshold of the last moved
 # node (mm), bead mass moved so far (mm^2)
-A_AREA, A_PERIM, A_PMIN, A_MOVED = range(4)
-N_ACC = 4
+A_AREA, A_PERIM, A_PMIN, A_MOVED, A_EDGE_AREA, A_EDGE_PERIM = range(6)
+N_ACC = 6  # A_EDGE_*: air area and perimeter at step C_EDGE (checkpoints of 4 predate them)
+# what a step's new nodes reached (_reached_edge)
+NO_EDGE, FRONT_AT_EDGE, AIR_AT_EDGE = 0, 1, 2
 # step results / stop reasons
 RUNNING, STOP_EDGE, STOP_STAGNANT, STOP_MAX_STEPS, STOP_MAX_AREA, STOP_SHORT, NEED_GROW = range(7)
 STOP_NAMES = {
@@ -1149,7 +1153,12 @@ def step(st):
     acc[A_PMIN] = pmin
     acc[A_MOVED] += moved * prm[P_GRID] * prm[P_GRID]
     cnt[C_STEP] += 1
-    if _reached_edge(st, ids, n):
+    edge = _reached_edge(st, ids, n)
+    if edge != NO_EDGE and cnt[C_EDGE] == 0:  # the end of free growth
+        cnt[C_EDGE] = cnt[C_STEP]
+        acc[A_EDGE_AREA] = acc[A_AREA]
+        acc[A_EDGE_PERIM] = acc[A_PERIM]
+    if edge == AIR_AT_EDGE or (edge == FRONT_AT_EDGE and iprm[I_EDGE_AIR] == 0):
         cnt[C_STOP] = STOP_EDGE
         return STOP_EDGE
     return RUNNING
@@ -1159,12 +1168,14 @@ def step(st):
 def _reached_edge(st, ids, n):
     """Has the air, or the compact front ahead of it, reached a stop wall?
 
-    True if a new node is within P_MARGIN of a wall whose bit is set in
-    I_STOP_WALLS, or its link cell (the outer boundary of its front) lies in
-    the outermost ring of cells along such a wall.
+    AIR_AT_EDGE if a new node is within P_MARGIN of a wall whose bit is set in
+    I_STOP_WALLS, else FRONT_AT_EDGE if a new node's link cell (the outer
+    boundary of its front) lies in the outermost ring of cells along such a
+    wall, else NO_EDGE.
     """
     nf, ni, conc, prm = st[0], st[1], st[6], st[11]
     walls = st[12][I_STOP_WALLS]
+    found = NO_EDGE
     ny, nx = conc.shape
     margin = prm[P_MARGIN]
     for j in range(n):
@@ -1177,11 +1188,11 @@ def _reached_edge(st, ids, n):
             if not walls & (1 << wall):
                 continue
             if wall_distance(x, y, wall, prm[P_WIDTH], prm[P_HEIGHT]) < margin:
-                return True
+                return AIR_AT_EDGE
             if cell >= 0 and ((wall == LEFT and ci == 0) or (wall == RIGHT and ci == nx - 1)
                               or (wall == BOTTOM and cj == 0) or (wall == TOP and cj == ny - 1)):
-                return True
-    return False
+                found = FRONT_AT_EDGE
+    return found
 
 
 @njit(cache=True)
