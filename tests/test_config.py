@@ -124,7 +124,7 @@ def test_presets_sit_between_the_file_and_the_overrides():
                          preset="fine", **{"numerics.stretch_start_mm": 0.8})
     assert (c.numerics.node_spacing_mm, c.numerics.stretch_start_mm) == (0.2, 0.8)
     assert Config.build(preset=()) == default == Config.build(preset=None)
-    with pytest.raises(ConfigError, match="preset = 'coarse': unknown .*experiment, fine"):
+    with pytest.raises(ConfigError, match="preset = 'coarse': unknown .*closed, experiment, fine"):
         Config.build(preset="coarse")
 
 

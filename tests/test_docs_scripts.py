@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 SCRIPTS = Path(__file__).resolve().parent.parent / "docs" / "scripts"
 NUMBER = r"([-+]?\d+\.\d+)"
 
@@ -112,3 +114,19 @@ def test_handovers_cuts_the_moves_where_they_jump_away():
     assert handovers.episodes(xy, window=10.0) == [(0, 100), (100, 110), (110, 115)]
     out = _run("handovers.py", "--size", "40", "--seeds", "1")
     assert re.search(r"\d+ handovers; moves per episode: median \d+", out), out
+
+
+def test_closed_cell_follows_a_run_past_its_first_wall():
+    out = _run("closed_cell.py", "--phi", "0.5", "--seeds", "1", "--size", "40",
+               "--shares", "0.05,0.9")
+    at = re.search(r"reached a wall " + NUMBER + " mm", out)
+    rows = dict(re.findall(r"(air \d+%|at the end): 1 runs, Lambda\s+" + NUMBER, out))
+    assert at and "air 5%" in rows and "at the end" in rows, out
+    # a closed 40 mm cell never fills to 90 %: that share is left out, not made up
+    assert "air 90%" not in rows
+    from frictional_fingers import Config, simulate
+    from frictional_fingers.sweep import run_seed
+    front = simulate(Config.build(phi=0.5, seed=run_seed(0, 0), **{
+        "domain.width_mm": 40.0, "domain.height_mm": 40.0}))
+    # the Lambda it reports at the first wall is the default run's, which stops there
+    assert float(at.group(1)) == pytest.approx(front.lambda_mm, abs=0.005)
