@@ -29,6 +29,10 @@ class ConfigError(ValueError):
 
 # named sets of dotted-key settings (``Config.build(preset=...)``, ``--preset``)
 PRESETS: dict[str, dict[str, Any]] = {
+    # a run that goes on after its front reaches a wall: the front piles up against
+    # it and the growth goes on until the air itself reaches one (docs/validation.md,
+    # section 5: branched patterns with pockets on 100 mm)
+    "closed": {"domain.edge_stop": "air"},
     # the cell of the paper's section II: 20 cm across, 30 cm long, inlet on a short side
     "experiment": {"domain.width_mm": 200.0, "domain.height_mm": 300.0},
     # half the paper's node spacing (grid, move and L noise halve with it), the bead
@@ -36,10 +40,6 @@ PRESETS: dict[str, dict[str, Any]] = {
     # stretched front passed on from 1.2 mm of chain, and the whole segment (1.2 mm)
     # mobile as in the paper: the reading whose central injections branch most
     # (docs/validation.md, section 5)
-    # a central injection that goes on after its front reaches a wall: the front
-    # piles up against it and the growth goes on until the air itself reaches one
-    # (docs/validation.md, section 5: branched patterns with pockets on 100 mm)
-    "closed": {"domain.edge_stop": "air"},
     "fine": {"numerics.node_spacing_mm": 0.2, "noise.correlation_mm": 50 * 2.0 / 3.0 * 0.4,
              "numerics.stretch_start_mm": 1.2, "numerics.mobile_nodes": 7},
 }
