@@ -785,3 +785,18 @@ def test_edge_stop_air_grows_on_after_the_front_reaches_a_wall():
     assert s["mass_relative_drift"] < MASS_RTOL and s["self_crossings"] == 0
     xy = air.chain_xy  # nothing left the domain
     assert xy.min() >= 0.0 and xy.max() <= 40.0
+
+
+def test_edge_stop_air_from_the_nozzle_keeps_the_chain_in_the_cell():
+    """An open chain whose front reached a side wall grows on, its ends sliding
+    along the inlet wall, with the mass exact and the chain inside the cell."""
+    cfg = Config.build(phi=0.3, seed=1, **{"domain.geometry": "nozzle", "domain.width_mm": 40.0,
+                                           "domain.height_mm": 60.0, "domain.edge_stop": "air"})
+    sim = Simulation(cfg)
+    sim.run()
+    s = sim.summary()
+    assert 0 < s["edge_step"] < s["steps"]
+    assert s["mass_relative_drift"] < MASS_RTOL and s["self_crossings"] == 0
+    xy = sim.chain_xy
+    assert xy[:, 0].min() >= 0.0 and xy[:, 0].max() <= 40.0
+    assert xy[:, 1].min() >= 0.0 and xy[:, 1].max() <= 60.0
