@@ -147,6 +147,10 @@ def _guarded(start, out: Path, quiet: bool) -> None:
 
 
 def _format_summary(s: dict[str, Any], out: Path) -> str:
+    edge = s.get("edge_step", 0)
+    grown_on = (f"; when the front first reached a wall, step {edge}: "
+                f"{s['lambda_end_mm']:.3f} mm at the end"
+                if 0 < edge < s["steps"] else "")
     return "\n".join([
         f"run        {s['name']}  ->  {out}",
         f"stopped    {s['stop_reason']} after {s['steps']} steps "
@@ -154,7 +158,7 @@ def _format_summary(s: dict[str, Any], out: Path) -> str:
         f"air        {s['air_area_mm2']:.1f} mm2, perimeter {s['perimeter_mm']:.1f} mm, "
         f"{s['nodes']} nodes ({s['stagnant_nodes']} stagnant)",
         f"Lambda     {s['lambda_mm']:.3f} mm  (theory {s['lambda_theory_mm']:.3f} mm, "
-        f"ratio {s['lambda_mm'] / s['lambda_theory_mm']:.2f})",
+        f"ratio {s['lambda_mm'] / s['lambda_theory_mm']:.2f}{grown_on})",
         f"tips       {s['finger_tips']} finger tips at the scale of the theory's Lambda; "
         f"{s['pockets']} enclosed pockets ({s['pocket_area_mm2']:.0f} mm2)",
         f"mass       drift {s['mass_relative_drift']:.1e}, in air {s['mass_in_air']:.3f} mm2",
