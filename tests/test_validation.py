@@ -122,3 +122,23 @@ def test_with_a_physical_stretch_window_lambda_converges():
     coarse = mean_lambda(0.3, **window)
     fine = mean_lambda(0.3, **window, **FINE, **{"noise.correlation_mm": 50 * 2.0 / 3.0 * 0.4})
     assert abs(fine / coarse - 1) < 0.05, (coarse, fine)
+
+
+@pytest.mark.parametrize(("phi", "share"), [(0.5, 0.30), (0.3, 0.45)])
+def test_the_closed_cell_grows_branched_fingers_that_enclose_pockets(phi, share):
+    """Run on past the first wall (``--preset closed``, docs/validation.md
+    section 5), the 100 mm cell fills with the paper's Fig. 9 patterns: by
+    30 % air at phi = 0.5 the sweep seeds 0-3 hold 14-20 tips and 3-6
+    enclosed pockets, by 45 % at phi = 0.3 15-21 tips and 1-3 pockets
+    (the default runs, which end at the first wall, enclose none). Lambda
+    is still taken when the front first reached a wall."""
+    from frictional_fingers import Simulation
+
+    lam = characteristic_length(phi)
+    for k in range(2):
+        sim = Simulation(Config.build(phi=phi, seed=run_seed(0, k), preset="closed"))
+        sim.step(10**9, until_air_mm2=share * 100.0 * 100.0)
+        s = sim.summary()
+        assert s["pockets"] >= 1 and s["finger_tips"] >= 10
+        assert 0 < s["edge_step"] < s["steps"]
+        assert abs(s["lambda_mm"] / lam - 1) < 0.20
