@@ -109,6 +109,15 @@ def chord_parameters(x, y, n, t):
         t[i] = t[i - 1] + np.sqrt(dx * dx + dy * dy)
 
 
+@njit(cache=True, inline="always")
+def curvature_and_tangent(dx, dy, ddx, ddy):
+    """Signed curvature (1/mm) and unit tangent of a plane curve from its
+    first and second derivatives at a point."""
+    speed = np.sqrt(dx * dx + dy * dy)
+    kappa = (dx * ddy - dy * ddx) / (speed * speed * speed)
+    return kappa, dx / speed, dy / speed
+
+
 @njit(cache=True)
 def curvature_at(x, y, n, c):
     """Curvature (1/mm) and unit tangent of the spline through n points at point c.
@@ -131,9 +140,7 @@ def curvature_with(x, y, n, c, work):
     solve_second_derivatives(t, x, y, n, mx, my, work[3:], j, j + 1)
     _, dx, ddx = evaluate(t, x, mx, j, t[c])
     _, dy, ddy = evaluate(t, y, my, j, t[c])
-    speed = np.sqrt(dx * dx + dy * dy)
-    kappa = (dx * ddy - dy * ddx) / (speed * speed * speed)
-    return kappa, dx / speed, dy / speed
+    return curvature_and_tangent(dx, dy, ddx, ddy)
 
 
 @njit(cache=True)
@@ -191,6 +198,4 @@ def lsq_curvature_with(x, y, n, c, work):
     dy = by[1] / a[1, 1] / h
     ddx = 2.0 * bx[2] / a[2, 2] / (h * h)
     ddy = 2.0 * by[2] / a[2, 2] / (h * h)
-    speed = np.sqrt(dx * dx + dy * dy)
-    kappa = (dx * ddy - dy * ddx) / (speed * speed * speed)
-    return kappa, dx / speed, dy / speed
+    return curvature_and_tangent(dx, dy, ddx, ddy)
