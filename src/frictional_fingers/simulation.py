@@ -63,13 +63,15 @@ class Simulation:
         if _state is None:
             _state = self._initial_state()
         names = STATE_ARRAYS
-        zeros = {"cnt": lambda: np.zeros(S.N_CNT, np.int64), "acc": lambda: np.zeros(S.N_ACC)}
-        for key, params in (("prm", self._float_params), ("iprm", self._int_params),
-                            *zeros.items()):
-            full = params()
-            if len(_state[key]) < len(full):  # a checkpoint from before a parameter or a
-                full[:len(_state[key])] = _state[key]  # counter was added: the config's
-                # value for it, or zero
+        # a checkpoint from before an entry was added gets the config's value for a
+        # new parameter and zero for a new counter or total
+        current = {"prm": self._float_params, "iprm": self._int_params,
+                   "cnt": lambda: np.zeros(S.N_CNT, np.int64),
+                   "acc": lambda: np.zeros(S.N_ACC)}
+        for key, fresh in current.items():
+            full = fresh()
+            if len(_state[key]) < len(full):
+                full[:len(_state[key])] = _state[key]
                 _state = {**_state, key: full}
         self._st = tuple(_state[k] for k in names) + stepper.scratch()
         self.rng_state = self._st[names.index("rng")]
