@@ -1,5 +1,7 @@
 """The Simulation: exact bead mass, incremental geometry, the lazy queue, stops."""
 
+import functools
+
 import numpy as np
 import pytest
 from numba import njit
@@ -649,7 +651,13 @@ def test_a_checkpoint_from_before_a_new_parameter_resumes():
 def tip_over_side_thickness(**overrides):
     """Mean L of the nodes with kappa > 0.15 /mm over that of the nodes with
     |kappa| < 0.05 /mm at the end of a default run (phi 0.3, seed 0)."""
-    sim = Simulation(Config.build(phi=0.3, seed=0, **overrides))
+    return _tip_over_side(tuple(sorted(overrides.items())))
+
+
+@functools.cache
+def _tip_over_side(overrides):
+    """(the runs are deterministic: each reading is run once for all tests)"""
+    sim = Simulation(Config.build(phi=0.3, seed=0, **dict(overrides)))
     sim.run()
     nf = sim._st[IX["nf"]]
     ids = sim.node_ids[sim.node_state == MOBILE]

@@ -51,8 +51,9 @@ def main():
                 if sim.air_area_mm2 >= share * args.size ** 2:
                     rows[f"air {share:.0%}"].append(measure(sim))
             sim.run()
-            rows["at the end"].append(measure(sim))
-            edge.append(sim.summary()["lambda_mm"])
+            s = sim.summary()
+            rows["at the end"].append((s["lambda_end_mm"], s["finger_tips"], s["pockets"]))
+            edge.append(s["lambda_mm"])
         print(f"phi {phi:g} (theory Lambda {lam_th:.2f} mm; Lambda when the front first "
               f"reached a wall {np.mean(edge):.2f} mm)")
         for name, got in rows.items():
