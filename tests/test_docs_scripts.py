@@ -100,11 +100,12 @@ def test_deposit_figure_draws_the_four_readings(tmp_path):
     assert lam["link", 0.3] > lam["wedge + front stretch", 0.3]
 
 
-def test_handovers_cuts_the_moves_where_they_jump_away():
+def test_handovers_cuts_the_moves_where_they_jump_away(monkeypatch):
     import importlib.util
 
     import numpy as np
 
+    monkeypatch.syspath_prepend(str(SCRIPTS))  # its shared _cell module, as when run
     spec = importlib.util.spec_from_file_location("handovers", SCRIPTS / "handovers.py")
     handovers = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(handovers)

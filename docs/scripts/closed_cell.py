@@ -11,12 +11,10 @@ their means over the runs that got that far, and at the end of the runs (for
 docs/validation.md, section 5).
 """
 
-import argparse
-
 import numpy as np
+from _cell import config, parser
 
-from frictional_fingers import Config, Simulation, theory
-from frictional_fingers.cli import _parse_sets
+from frictional_fingers import Simulation, theory
 from frictional_fingers.sweep import run_seed
 
 
@@ -26,12 +24,10 @@ def measure(sim: Simulation) -> tuple[float, int, int]:
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = parser(__doc__)
     ap.add_argument("--phi", default="0.1,0.3,0.5")
     ap.add_argument("--seeds", type=int, default=8)
-    ap.add_argument("--size", type=float, default=100.0, help="domain side, mm")
     ap.add_argument("--shares", default="0.1,0.2,0.3,0.45", help="air shares of the cell")
-    ap.add_argument("--set", action="append", default=[], dest="sets", metavar="KEY=VALUE")
     args = ap.parse_args()
     shares = [float(v) for v in args.shares.split(",")]
     print(f"{args.size:g} mm, {args.seeds} sweep seeds, domain.edge_stop = air "
@@ -42,9 +38,7 @@ def main():
         rows["at the end"] = []
         edge = []
         for i in range(args.seeds):
-            cfg = Config.build(phi=phi, seed=run_seed(0, i), **{
-                "domain.width_mm": args.size, "domain.height_mm": args.size,
-                "domain.edge_stop": "air", **_parse_sets(tuple(args.sets))})
+            cfg = config(args, phi, run_seed(0, i), **{"domain.edge_stop": "air"})
             sim = Simulation(cfg)
             for share in shares:
                 sim.step(10**9, until_air_mm2=share * args.size ** 2)

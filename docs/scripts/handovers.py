@@ -13,13 +13,11 @@ elsewhere (for docs/validation.md, section 5). Reads the stepper's work
 arrays for the position of each move, so it follows the internals.
 """
 
-import argparse
-
 import numpy as np
+from _cell import config, parser
 
-from frictional_fingers import Config, Simulation, theory
+from frictional_fingers import Simulation, theory
 from frictional_fingers.chain import X, Y
-from frictional_fingers.cli import _parse_sets
 from frictional_fingers.stepper import WI_IDS
 
 MEMORY = 50  # steps a handover must be away from
@@ -49,17 +47,13 @@ def episodes(xy: np.ndarray, window: float) -> list[tuple[int, int]]:
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = parser(__doc__)
     ap.add_argument("--phi", type=float, default=0.3)
     ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--size", type=float, default=100.0, help="domain side, mm")
-    ap.add_argument("--set", action="append", default=[], dest="sets", metavar="KEY=VALUE")
     args = ap.parse_args()
     lengths, first_dp, resumed = [], [], []
     for seed in range(args.seeds):
-        cfg = Config.build(phi=args.phi, seed=seed, **{"domain.width_mm": args.size,
-                                                       "domain.height_mm": args.size},
-                           **_parse_sets(tuple(args.sets)))
+        cfg = config(args, args.phi, seed)
         window = 2.0 * float(theory.characteristic_length(cfg.phi, cfg.model.a_mm2))
         xy, p = moves(Simulation(cfg))
         eps = episodes(xy, window)

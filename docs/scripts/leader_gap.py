@@ -16,13 +16,11 @@ one's normal, the flank's median L, and how often the rest is within
 the stepper's arrays, so it follows the internals, not the public API.
 """
 
-import argparse
-
 import numpy as np
+from _cell import config, parser
 
-from frictional_fingers import Config, Simulation, stepper, theory
+from frictional_fingers import Simulation, stepper, theory
 from frictional_fingers.chain import DIST, KAPPA, KEY, MOBILE, NX, NY, STATE, X, Y
-from frictional_fingers.cli import _parse_sets
 
 
 def normal_column(sim: Simulation, nf: np.ndarray, node: int, step_mm: float = 0.01) -> float:
@@ -71,18 +69,14 @@ def snapshot(sim: Simulation, lambda_mm: float, a_mm2: float):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = parser(__doc__)
     ap.add_argument("--phi", type=float, default=0.3)
     ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--size", type=float, default=100.0, help="domain side, mm")
     ap.add_argument("--every", type=int, default=211, help="steps between snapshots")
-    ap.add_argument("--set", action="append", default=[], dest="sets", metavar="KEY=VALUE")
     args = ap.parse_args()
     rows, flank_l = [], []
     for seed in range(args.seeds):
-        cfg = Config.build(phi=args.phi, seed=seed, **{"domain.width_mm": args.size,
-                                                       "domain.height_mm": args.size},
-                           **_parse_sets(tuple(args.sets)))
+        cfg = config(args, args.phi, seed)
         lam = float(theory.characteristic_length(cfg.phi, cfg.model.a_mm2))
         sim = Simulation(cfg)
         while sim.proceed:
