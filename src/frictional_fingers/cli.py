@@ -21,7 +21,7 @@ preset_option = click.option(
          "the node spacing: central injections branch)")
 
 
-# for the duration estimate of a sweep: one core runs the default case at 56,000-67,000
+# for the duration estimate of a sweep: one core runs the default case at 50,000-67,000
 # steps/s, depending on the session (benchmarks/README.md); 30,000 leaves room for output
 # and for the slower steps of a fine node spacing (36,000-43,000 steps/s at 0.2 mm)
 ESTIMATE_STEPS_PER_S = 30_000.0
