@@ -401,12 +401,12 @@ def main(argv=None) -> int:
         return 0
 
     from frictional_fingers import Config, ConfigError
-    from frictional_fingers.cli import UserError, _parse_sets
+    from frictional_fingers.config import parse_assignments
 
     try:
-        settings = _parse_sets(tuple(args.sets))
+        settings = parse_assignments(args.sets)
         Config.build(**_preset_arg(tuple(args.preset)), **settings)
-    except (UserError, ConfigError) as exc:
+    except ConfigError as exc:
         ap.error(str(exc))
     sizes = args.sizes or ([1000, 5000] if args.quick else [1000, 5000, 20000, 40000])
     steps = args.steps or (10000 if args.quick else 20000)

@@ -5,7 +5,7 @@ import pytest
 from pydantic import ValidationError
 
 from frictional_fingers import theory
-from frictional_fingers.config import Config, ConfigError
+from frictional_fingers.config import Config, ConfigError, parse_assignments
 
 
 def test_defaults_are_the_papers():
@@ -91,6 +91,19 @@ def test_dotted_overrides():
         Config.build({"phi": 0.2}, **{"phi.x": 1})
     with pytest.raises(ConfigError, match="phi = {'x': 1}: input should be a valid number"):
         Config.build(**{"phi.x": 1})
+
+
+def test_assignments_become_typed_settings():
+    got = parse_assignments(["noise.amplitude = 0.02", "seed=3", "numerics.front_stretch=False",
+                             "limits.max_steps=none", "numerics.deposit=link", "name=a=b"])
+    assert got == {"noise.amplitude": 0.02, "seed": 3, "numerics.front_stretch": False,
+                   "limits.max_steps": None, "numerics.deposit": "link", "name": "a=b"}
+    assert type(got["seed"]) is int
+    assert parse_assignments(["noise.amplitude=0.02, 0.05,", "seed=1"], lists=True) == {
+        "noise.amplitude": [0.02, 0.05], "seed": [1]}
+    for lists, form in ((False, "KEY=VALUE"), (True, "KEY=V1,V2")):
+        with pytest.raises(ConfigError, match=f"--set 'noise.amplitude': expected {form}"):
+            parse_assignments(["noise.amplitude"], lists=lists)
 
 
 def test_mobile_nodes_default_odd_and_as_written():

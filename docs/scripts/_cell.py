@@ -4,7 +4,7 @@ and the --set overrides of the fingers command."""
 import argparse
 
 from frictional_fingers import Config
-from frictional_fingers.cli import _parse_sets
+from frictional_fingers.config import parse_assignments
 
 
 def parser(doc: str) -> argparse.ArgumentParser:
@@ -20,4 +20,4 @@ def config(args: argparse.Namespace, phi: float, seed: int, **settings) -> Confi
     dotted-key ``settings`` and then the --set overrides."""
     return Config.build(phi=phi, seed=seed, **{"domain.width_mm": args.size,
                                                "domain.height_mm": args.size, **settings,
-                                               **_parse_sets(tuple(args.sets))})
+                                               **parse_assignments(args.sets)})

@@ -11,7 +11,7 @@ from typing import Any
 import click
 
 from . import __version__, runner, storage
-from .config import PRESETS, Config, ConfigError
+from .config import PRESETS, Config, ConfigError, parse_assignments
 
 # --preset NAME, repeatable: named settings (config.PRESETS) under --set and the options
 preset_option = click.option(
@@ -52,35 +52,11 @@ def cli() -> None:
     """Frictional fingers in a Hele-Shaw cell (Eriksen et al., PRE 92, 032203, 2015)."""
 
 
-def _parse_sets(items: tuple[str, ...]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items:
-        if "=" not in item:
-            raise UserError(f"--set {item!r}: expected KEY=VALUE, e.g. noise.amplitude=0.02")
-        key, value = item.split("=", 1)
-        out[key.strip()] = _scalar(value.strip())
-    return out
-
-
-def _scalar(text: str) -> Any:
-    low = text.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    if low in ("none", "null"):
-        return None
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return text
-
-
 def build_config(config_file: Path | None, options: dict[str, Any], sets: tuple[str, ...],
                  presets: tuple[str, ...] = ()) -> Config:
     """Config from an optional TOML file, then presets, then ``--set`` pairs, then named
     options, each overriding the one before."""
-    overrides = _parse_sets(sets)
+    overrides = parse_assignments(sets)
     overrides.update({k: v for k, v in options.items() if v is not None})
     if config_file is not None:
         try:
@@ -205,14 +181,7 @@ def movie(directory: Path, gif: bool, fps: int, out: Path | None) -> None:
 
 
 def _sweep_grid(phi: str, sets: tuple[str, ...]) -> dict[str, list[Any]]:
-    grid: dict[str, list[Any]] = {"phi": _float_list(phi, "--phi")}
-    for item in sets:
-        if "=" not in item:
-            raise UserError(
-                f"--set {item!r}: expected KEY=V1,V2,..., e.g. noise.amplitude=0.02,0.05")
-        key, values = item.split("=", 1)
-        grid[key.strip()] = [_scalar(v.strip()) for v in values.split(",") if v.strip()]
-    return grid
+    return {"phi": _float_list(phi, "--phi"), **parse_assignments(sets, lists=True)}
 
 
 def _do_sweep(grid, seeds, seed, base: Config, workers, scheduler, out, quiet):

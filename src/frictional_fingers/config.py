@@ -332,6 +332,37 @@ class Config(_Section):
         return cls.build(data)
 
 
+def parse_assignments(items: Sequence[str], lists: bool = False) -> dict[str, Any]:
+    """Dotted-key settings from "KEY=VALUE" strings (the fingers command's
+    --set): {"noise.amplitude": 0.02}. Values become bool, None, int or float
+    where they read as one, else stay strings. With ``lists``, each value is a
+    comma-separated list ("KEY=V1,V2"; a sweep's axes)."""
+    out: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            example = "noise.amplitude=0.02,0.05" if lists else "noise.amplitude=0.02"
+            form = "KEY=V1,V2,..." if lists else "KEY=VALUE"
+            raise ConfigError(f"--set {item!r}: expected {form}, e.g. {example}")
+        key, value = (part.strip() for part in item.split("=", 1))
+        out[key] = ([_scalar(v.strip()) for v in value.split(",") if v.strip()] if lists
+                    else _scalar(value))
+    return out
+
+
+def _scalar(text: str) -> Any:
+    low = text.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    if low in ("none", "null"):
+        return None
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return text
+
+
 def _parse_toml(text: str) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
