@@ -5,7 +5,8 @@ with the cost per step early and late in the run.
         [--seeds 0,1,2] [--set domain.end_nodes=pinned ...]
 
 Writes OUT_DIR/<geometry>-phi<phi>/ (run.h5, summary.json, pattern.png) and
-prints, per run, steps/s over the first and the last fifth of its steps.
+prints, per run, its pattern measures (Lambda, tips, pockets, air share, time at
+the default flux) and steps/s over the first and the last fifth of its steps.
 """
 
 import argparse
@@ -14,6 +15,7 @@ import time
 from pathlib import Path
 
 from frictional_fingers import Config, Simulation
+from frictional_fingers.config import parse_assignments
 from frictional_fingers.plotting import save_pattern
 
 
@@ -47,7 +49,7 @@ def main():
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a config override, as for fingers run")
     args = ap.parse_args()
-    overrides = dict(item.split("=", 1) for item in args.set)
+    overrides = parse_assignments(args.set)
     rows = []
     runs = [(g, float(p), int(s)) for g in args.geometry.split(",") for p in args.phi.split(",")
             for s in args.seeds.split(",")]
@@ -67,6 +69,9 @@ def main():
                "stop": s["stop_reason"],
                "lambda_mm": round(s["lambda_mm"], 3),
                "lambda_theory_mm": round(s["lambda_theory_mm"], 3),
+               "finger_tips": s["finger_tips"], "pockets": s["pockets"],
+               "air_share": round(s["air_area_mm2"] / (args.width * args.height), 3),
+               "time_h": round(s["time_s"] / 3600, 2),
                "mass_drift": s["mass_relative_drift"], "wall_s": round(s["wall_s"], 1),
                "nodes_early": n0, "nodes_late": n1, "steps_per_s_early": round(early),
                "steps_per_s_late": round(late), "late_over_early": round(late / early, 3)}

@@ -18,6 +18,7 @@ def test_initial_interfaces():
     noz = initial_interface("nozzle", 40, 60, 3.0, 0.4)
     assert not noz.closed and noz.head_wall == noz.tail_wall == BOTTOM
     assert noz.xy[0, 1] == 0.0 and noz.xy[-1, 1] == 0.0
+    assert noz.stop_walls == (TOP,)  # the paper's cell: sealed except its far short side
     np.testing.assert_allclose(np.hypot(noz.xy[:, 0] - 20, noz.xy[:, 1]), 3.0, rtol=1e-12)
     # air on the left: the half-disc has positive area
     m = len(noz.xy) - 1  # segments of the inscribed half polygon
@@ -110,6 +111,22 @@ def test_line_stops_at_the_far_side():
     xy = sim.chain_xy
     # the front ahead of the air (at most L_max thick) reached y = H
     assert 30.0 - xy[:, 1].max() < sim.config.max_thickness
+
+
+def test_nozzle_grows_past_the_sealed_side_walls_to_the_open_far_side():
+    """The paper's injection cell is sealed but for the short side opposite
+    the nozzle: a front that reaches a side wall piles up against it and the
+    run goes on until a front reaches the far side."""
+    sim = make("nozzle", 0.3, width=20, height=60)
+    sim.run()
+    s = sim.summary()
+    assert s["stop_reason"] == "edge" and s["edge_step"] == s["steps"]
+    assert 60.0 - sim.chain_xy[:, 1].max() < sim.config.max_thickness
+    # compact front in the outermost cell columns: the fronts met the side walls
+    f, air = sim.concentration, sim.air_mask
+    for column in (0, -1):
+        assert ((f[:, column] >= 1.0) & ~air[:, column]).sum() * sim.grid_mm > 5.0
+    assert s["mass_relative_drift"] < 1e-9 and s["self_crossings"] == 0
 
 
 def test_curvature_at_an_end_uses_the_mirror():

@@ -71,8 +71,9 @@ class Domain(_Section):
     width_mm: float = Field(100.0, gt=0, description="domain size along x, mm")
     height_mm: float = Field(100.0, gt=0, description="domain size along y, mm")
     geometry: Literal["radial", "nozzle", "line"] = Field(
-        "radial", description="radial (central disc), nozzle (half-disc at y = 0) or line "
-        "(strip along y = 0)"
+        "radial", description="radial (central disc; any wall stops it), nozzle (half-disc "
+        "at y = 0; sealed side walls, the far side y = height stops it) or line (strip along "
+        "y = 0; the far side stops it)"
     )
     initial_radius_mm: float = Field(
         2.0, gt=0, description="radius of the initial disc or half-disc, or strip thickness, mm"

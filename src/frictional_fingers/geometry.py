@@ -7,8 +7,10 @@ paper's section II is W = 200 mm across and H = 300 mm long).
 * ``radial``: a disc of air at the centre (closed chain, counter-clockwise);
   the run ends when the air or its front reaches any wall.
 * ``nozzle``: a half-disc at the middle of the inlet side; the chain is open
-  and its ends slide along the inlet wall; the run ends at breakthrough on
-  any other wall.
+  and its ends slide along the inlet wall. As in the paper's injection
+  experiment the cell is sealed but for the short side opposite the nozzle:
+  a front that reaches a side wall piles up against it, and the run ends at
+  breakthrough on the far side y = H.
 * ``line``: a strip of air along the whole inlet side; the chain spans the
   cell from the right wall to the left one, its ends slide along them; the
   run ends when the air reaches the far side y = H.
@@ -54,7 +56,7 @@ def initial_interface(geometry: str, width: float, height: float, radius: float,
         theta = np.pi * np.arange(n) / (n - 1)
         xy = np.stack([width / 2 + radius * np.cos(theta), radius * np.sin(theta)], axis=1)
         xy[0, 1] = xy[-1, 1] = 0.0  # the ends exactly on the inlet wall
-        return Start(xy, False, BOTTOM, BOTTOM, (LEFT, RIGHT, TOP))
+        return Start(xy, False, BOTTOM, BOTTOM, (TOP,))
     if geometry == "line":
         n = int(round(width / spacing)) + 1
         xy = np.stack([np.linspace(width, 0.0, n), np.full(n, radius)], axis=1)
