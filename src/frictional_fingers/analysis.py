@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numba import njit
 
@@ -203,27 +205,39 @@ def _count_runs(mask: np.ndarray, closed: bool, min_gap: int) -> int:
     return runs
 
 
+EDGES = ("left", "right", "bottom", "top")
+
+
 def sediment_pockets(air_mask: np.ndarray, concentration: np.ndarray, cell_mm: float,
-                     min_area_mm2: float) -> tuple[int, float]:
+                     min_area_mm2: float, open_edges: Sequence[str] = EDGES) -> tuple[int, float]:
     """Pockets of sediment the pattern encloses: (count, total area mm^2).
 
     A pocket is a 4-connected region of cells that are neither air nor
-    compact front (f < 1), that does not touch the domain's edge and covers
-    at least ``min_area_mm2`` (smaller ones are gaps in a front). Fronts
-    that meet close such regions off: the paper's "pockets of undisturbed
-    settled granular suspension" that a branched pattern leaves behind (the
-    bays still open towards the sediment are not counted).
+    compact front (f < 1), that does not touch an open edge of the domain
+    and covers at least ``min_area_mm2`` (smaller ones are gaps in a front).
+    Fronts that meet close such regions off: the paper's "pockets of
+    undisturbed settled granular suspension" that a branched pattern leaves
+    behind (the bays still open towards the sediment are not counted). The
+    ``open_edges`` (of "left", "right", "bottom", "top"; rows are y, columns x)
+    are those the sediment goes on beyond; a region against a sealed wall
+    (a nozzle cell's side walls) can be a pocket.
     """
     from scipy import ndimage
 
     if cell_mm <= 0 or min_area_mm2 < 0:
         raise ValueError(f"cell_mm must be > 0 and min_area_mm2 >= 0, got {cell_mm}, "
                          f"{min_area_mm2}")
+    unknown = set(open_edges) - set(EDGES)
+    if unknown:
+        raise ValueError(f"open_edges: {sorted(unknown)} not among {', '.join(EDGES)}")
     labels, n = ndimage.label(~np.asarray(air_mask, bool) & (np.asarray(concentration) < 1.0))
     area = np.bincount(labels.ravel(), minlength=n + 1) * cell_mm * cell_mm
     keep = area >= min_area_mm2
     keep[0] = False  # air and front
-    keep[np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])] = False
+    edge = {"left": labels[:, 0], "right": labels[:, -1], "bottom": labels[0],
+            "top": labels[-1]}
+    for name in open_edges:
+        keep[edge[name]] = False
     return int(keep.sum()), float(area[keep].sum())
 
 

@@ -303,6 +303,14 @@ class Simulation:
         return int(self._st[4][S.C_WALL_HEAD]) < 0
 
     @property
+    def open_edges(self) -> tuple[str, ...]:
+        """The domain's open edges (analysis.EDGES): those a front reaching ends the
+        run; the others are sealed walls."""
+        walls = int(self._st[12][S.I_STOP_WALLS])
+        names = {S.LEFT: "left", S.RIGHT: "right", S.BOTTOM: "bottom", S.TOP: "top"}
+        return tuple(name for wall, name in names.items() if walls & (1 << wall))
+
+    @property
     def steps(self) -> int:
         return int(self._st[4][S.C_STEP])
 
@@ -402,7 +410,8 @@ class Simulation:
         lambda_theory = float(theory.characteristic_length(cfg.phi, cfg.model.a_mm2))
         # a pocket is at least a square of the finger's half-width
         pockets, pocket_area = sediment_pockets(self.air_mask, self.concentration,
-                                                cfg.numerics.grid_mm, lambda_theory ** 2)
+                                                cfg.numerics.grid_mm, lambda_theory ** 2,
+                                                self.open_edges)
         acc = self._st[5]
         edge_step = int(cnt[S.C_EDGE])
         if 0 < edge_step < self.steps:  # grown on after its front first reached a wall
