@@ -106,6 +106,23 @@ def test_assignments_become_typed_settings():
             parse_assignments(["noise.amplitude"], lists=lists)
 
 
+def test_open_walls_from_text_and_toml():
+    build = lambda v, **kw: Config.build(**{"domain.open_walls": v, **kw})  # noqa: E731
+    assert Config.build().domain.open_walls is None  # the geometry's own
+    assert build("left+top").domain.open_walls == ("left", "top")
+    assert build("Top, right").domain.open_walls == ("top", "right")
+    assert build("sealed").domain.open_walls == build([]).domain.open_walls == ()
+    for c in (build("left+top"), build("sealed")):
+        assert Config.from_toml(c.to_toml()) == c
+    with pytest.raises(ConfigError, match="domain.open_walls.*'up': input should be 'left'"):
+        build("up")
+    with pytest.raises(ConfigError, match="domain.open_walls = \\['bottom', 'top'\\]: bottom "
+                                          "holds the nozzle's inlet; allowed: left, right, top"):
+        build("bottom+top", **{"domain.geometry": "nozzle"})
+    with pytest.raises(ConfigError, match="left, right holds the line's inlet; allowed: top"):
+        build("right+left", **{"domain.geometry": "line"})
+
+
 def test_mobile_nodes_default_odd_and_as_written():
     c = Config.build()
     assert (c.numerics.mobile_nodes, c.numerics.segment_nodes) == (5, 7)

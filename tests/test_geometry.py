@@ -129,6 +129,35 @@ def test_nozzle_grows_past_the_sealed_side_walls_to_the_open_far_side():
     assert s["mass_relative_drift"] < 1e-9 and s["self_crossings"] == 0
 
 
+def test_open_walls_choose_where_a_run_breaks_through():
+    """domain.open_walls: a front that reaches an open wall ends the run, one
+    that reaches a sealed wall piles up against it."""
+    tall = {"domain.width_mm": 16, "domain.height_mm": 60}
+    default = make("radial", 0.3, **tall)
+    default.run()  # every wall open: the disc ends at the first side wall it meets
+    assert default.open_edges == ("left", "right", "bottom", "top")
+    assert default.chain_xy[:, 1].max() < 60 - default.config.max_thickness
+    top = make("radial", 0.3, **tall, **{"domain.open_walls": "top"})
+    top.run()
+    s = top.summary()
+    assert top.open_edges == ("top",) and s["stop_reason"] == "edge"
+    assert 60.0 - top.chain_xy[:, 1].max() < top.config.max_thickness
+    assert s["steps"] > 3 * default.steps and s["mass_relative_drift"] < 1e-9
+    # the nozzle's side walls opened again: the run ends at the first of them
+    noz = make("nozzle", 0.3, width=20, **{"domain.open_walls": "left+right+top"})
+    noz.run()
+    xy = noz.chain_xy
+    assert noz.stop_reason == "edge" and xy[:, 1].max() < 60 - noz.config.max_thickness
+    assert min(xy[:, 0].min(), 20 - xy[:, 0].max()) < noz.config.max_thickness
+    # sealed all round: the run goes on until no segment can move
+    sealed = make("radial", 0.3, width=20, height=20, **{"domain.open_walls": "sealed"})
+    sealed.run()
+    s = sealed.summary()
+    assert sealed.open_edges == () and s["stop_reason"] == "all_stagnant"
+    assert s["edge_step"] == 0 and s["lambda_mm"] == pytest.approx(s["lambda_end_mm"])
+    assert s["air_area_mm2"] > 0.5 * 400 and s["mass_relative_drift"] < 1e-9
+
+
 def test_curvature_at_an_end_uses_the_mirror():
     """A straight line meeting the walls at right angles has zero curvature at
     its ends, and normals that point along the wall."""

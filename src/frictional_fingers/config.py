@@ -18,7 +18,14 @@ from typing import Any, Literal
 import numpy as np
 import tomli_w
 from annotated_types import Ge, Gt, Le, Lt
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from . import theory
 
@@ -90,6 +97,35 @@ class Domain(_Section):
     end_nodes: Literal["slide", "pinned"] = Field(
         "slide", description="an open chain's end nodes slide along their wall, or stay put"
     )
+    open_walls: tuple[Literal["left", "right", "bottom", "top"], ...] | None = Field(
+        None, description="walls the sediment goes on beyond: a front that reaches one ends "
+        "the run (breakthrough); the others are sealed, fronts pile up against them. Default "
+        "(unset): all four for radial, the far side top for nozzle and line. On the command "
+        "line 'left+top', or 'sealed' for none"
+    )
+
+    @field_validator("open_walls", mode="before")
+    @classmethod
+    def _walls_from_text(cls, value: Any) -> Any:
+        if isinstance(value, str):
+            text = value.strip().lower()
+            if text in ("", "sealed"):
+                return ()
+            return tuple(w.strip() for w in text.replace(",", "+").split("+"))
+        return value
+
+    @model_validator(mode="after")
+    def _inlet_sealed(self) -> Domain:
+        # the walls an open chain's ends slide along (and the line's air side) hold the
+        # inlet: a front there would end the run at once
+        inlet = {"nozzle": ("bottom",), "line": ("left", "right", "bottom")}.get(self.geometry, ())
+        opened = sorted(set(self.open_walls or ()) & set(inlet))
+        if opened:
+            allowed = [w for w in ("left", "right", "bottom", "top") if w not in inlet]
+            raise ValueError(f"domain.open_walls = {list(self.open_walls)}: "
+                             f"{', '.join(opened)} holds the {self.geometry}'s inlet; allowed: "
+                             f"{', '.join(allowed)}")
+        return self
 
 
 class Model(_Section):

@@ -27,6 +27,7 @@ import numpy as np
 from .stepper import BOTTOM, LEFT, RIGHT, TOP
 
 GEOMETRIES = ("radial", "nozzle", "line")
+WALLS = {"left": LEFT, "right": RIGHT, "bottom": BOTTOM, "top": TOP}  # config name: wall id
 
 
 @dataclass(frozen=True)

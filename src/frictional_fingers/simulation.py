@@ -29,7 +29,7 @@ from .field import (
     initial_flags,
     rasterize_polygon,
 )
-from .geometry import air_polygon, initial_interface
+from .geometry import WALLS, air_polygon, initial_interface
 from .laws import LAWS
 from .rng import new_state, uniform
 
@@ -142,7 +142,8 @@ class Simulation:
             config.max_thickness / dg + 1.0, np.radians(num.sector_deg) / 2.0)
         rng = new_state(seeds[1])
         iprm = self._int_params()
-        iprm[S.I_STOP_WALLS] = sum(1 << w for w in start.stop_walls)
+        walls = start.stop_walls if d.open_walls is None else [WALLS[w] for w in d.open_walls]
+        iprm[S.I_STOP_WALLS] = sum(1 << w for w in set(walls))
         st = (nf, ni, heap, free, cnt, acc, conc, air, initial_flags(conc, air), offsets, offdist,
               self._float_params(), iprm, rng, offstart) + stepper.scratch()
         if num.thickness_noise_mode != "per_evaluation":
@@ -307,8 +308,7 @@ class Simulation:
         """The domain's open edges (analysis.EDGES): those a front reaching ends the
         run; the others are sealed walls."""
         walls = int(self._st[12][S.I_STOP_WALLS])
-        names = {S.LEFT: "left", S.RIGHT: "right", S.BOTTOM: "bottom", S.TOP: "top"}
-        return tuple(name for wall, name in names.items() if walls & (1 << wall))
+        return tuple(name for name, wall in WALLS.items() if walls & (1 << wall))
 
     @property
     def steps(self) -> int:
