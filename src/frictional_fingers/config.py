@@ -89,8 +89,9 @@ class Domain(_Section):
         "front", description="beads of the initial air disc: pushed into a front, or removed"
     )
     edge_stop: Literal["front", "air"] = Field(
-        "front", description="the run ends when the compact front ahead of the air reaches a "
-        "stop wall (front), or only when the air itself comes within a grid cell of one "
+        "front", description="the run ends when the compact front ahead of the air reaches an "
+        "open wall (front; see open_walls), or only when the air itself comes within a grid "
+        "cell of one "
         "(air: a front that reaches a wall piles up against it, since the cells beyond a "
         "wall count as full, and the growth goes on elsewhere)"
     )

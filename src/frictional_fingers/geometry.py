@@ -15,6 +15,9 @@ paper's section II is W = 200 mm across and H = 300 mm long).
   cell from the right wall to the left one, its ends slide along them; the
   run ends when the air reaches the far side y = H.
 
+The walls whose reaching ends a run are the geometry's open walls; the config's
+``domain.open_walls`` replaces them (the others are sealed).
+
 The air is always on the left of the chain direction.
 """
 
