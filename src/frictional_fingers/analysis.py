@@ -245,9 +245,9 @@ def sweep_table(rows: list[dict]) -> list[dict]:
     """Sweep rows grouped by their settings (the swept keys other than phi;
     "base" for runs of the sweep's base config alone) and phi: run count,
     Lambda mean and standard deviation (mm), Lambda over the theory, mean
-    finger tips, mean enclosed pockets, mean steps per second and how the
-    runs stopped (tips and pockets over the runs that recorded them; None if
-    none did). Rows whose
+    finger tips, mean enclosed pockets, the air's mean share of the cell at
+    the end (0-1), mean steps per second and how the runs stopped (tips and
+    pockets over the runs that recorded them; None if none did). Rows whose
     status is not 'done' are counted in ``failed`` only."""
     import json
 
@@ -264,6 +264,9 @@ def sweep_table(rows: list[dict]) -> list[dict]:
         lam = np.array([float(r["lambda_mm"]) for r in done])
         tips = _column(done, "finger_tips")
         pockets = _column(done, "pockets")
+        shares = [a / (w * h) for a, w, h in zip(_column(done, "air_area_mm2"),
+                                                 _column(done, "width_mm"),
+                                                 _column(done, "height_mm"))]
         stops: dict[str, int] = {}
         for r in done:
             stops[r["stop_reason"]] = stops.get(r["stop_reason"], 0) + 1
@@ -277,6 +280,7 @@ def sweep_table(rows: list[dict]) -> list[dict]:
                 "lambda_ratio": float(lam.mean()) / theory,
                 "finger_tips": float(np.mean(tips)) if tips else None,
                 "pockets": float(np.mean(pockets)) if pockets else None,
+                "air_share": float(np.mean(shares)) if shares else None,
                 "steps_per_s": float(np.mean([float(r["steps_per_s"]) for r in done]))})
         table.append(entry)
     return table

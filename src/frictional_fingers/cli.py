@@ -247,7 +247,8 @@ def sweep(phi, seeds, seed, width, height, max_steps, geometry, presets, config_
 @click.argument("sweep_dir", type=click.Path(path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="print JSON")
 def table(sweep_dir: Path, as_json: bool) -> None:
-    """A sweep's results by setting and phi: Lambda, Lambda / theory, tips, stops."""
+    """A sweep's results by setting and phi: Lambda, Lambda / theory, tips, pockets,
+    the air's share of the cell at the end (%), steps/s and stops."""
     from .analysis import sweep_table
     from .sweep import read_results
 
@@ -264,7 +265,7 @@ def table(sweep_dir: Path, as_json: bool) -> None:
         return
     width = max([len("setting")] + [len(e["setting"]) for e in entries])
     click.echo(f"{'setting':<{width}}  {'phi':>5} {'n':>3}  {'Lambda mm':>12} {'/theory':>7} "
-               f"{'tips':>5} {'pockets':>7} {'steps/s':>8}  stops")
+               f"{'tips':>5} {'pockets':>7} {'air %':>5} {'steps/s':>8}  stops")
     for e in entries:
         stops = ", ".join(f"{k} {v}" for k, v in sorted(e["stops"].items()))
         if e["failed"]:
@@ -275,13 +276,15 @@ def table(sweep_dir: Path, as_json: bool) -> None:
         lam = f"{e['lambda_mm']:.2f} ± {e['lambda_std_mm']:.2f}"
         click.echo(f"{e['setting']:<{width}}  {e['phi']:5.3g} {e['n']:3d}  {lam:>12} "
                    f"{e['lambda_ratio']:7.2f} {_mean(e['finger_tips'], 5, 1)} "
-                   f"{_mean(e['pockets'], 7, 2)} {e['steps_per_s']:8.0f}  "
+                   f"{_mean(e['pockets'], 7, 2)} {_mean(e['air_share'], 5, 1, 100)} "
+                   f"{e['steps_per_s']:8.0f}  "
                    f"{stops}")
 
 
-def _mean(value: float | None, width: int, decimals: int) -> str:
-    """A table cell; '-' where no run recorded the quantity (older results)."""
-    return f"{'-':>{width}}" if value is None else f"{value:{width}.{decimals}f}"
+def _mean(value: float | None, width: int, decimals: int, scale: float = 1.0) -> str:
+    """A table cell (value times scale); '-' where no run recorded the quantity
+    (older results)."""
+    return f"{'-':>{width}}" if value is None else f"{scale * value:{width}.{decimals}f}"
 
 
 @cli.group()
