@@ -135,8 +135,8 @@ def _format_summary(s: dict[str, Any], out: Path) -> str:
         f"{s['nodes']} nodes ({s['stagnant_nodes']} stagnant)",
         f"Lambda     {s['lambda_mm']:.3f} mm  (theory {s['lambda_theory_mm']:.3f} mm, "
         f"ratio {s['lambda_mm'] / s['lambda_theory_mm']:.2f}{grown_on})",
-        f"tips       {s['finger_tips']} finger tips at the scale of the theory's Lambda; "
-        f"{s['pockets']} enclosed pockets ({s['pocket_area_mm2']:.0f} mm2)",
+        f"tips       {_count(s['finger_tips'], 'finger tip')} at the scale of the theory's "
+        f"Lambda; {_count(s['pockets'], 'enclosed pocket')} ({s['pocket_area_mm2']:.0f} mm2)",
         f"mass       drift {s['mass_relative_drift']:.1e}, in air {s['mass_in_air']:.3f} mm2",
     ])
 
@@ -279,6 +279,10 @@ def table(sweep_dir: Path, as_json: bool) -> None:
                    f"{_mean(e['pockets'], 7, 2)} {_mean(e['air_share'], 5, 1, 100)} "
                    f"{e['steps_per_s']:8.0f}  "
                    f"{stops}")
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 def _mean(value: float | None, width: int, decimals: int, scale: float = 1.0) -> str:
