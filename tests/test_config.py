@@ -149,6 +149,10 @@ def test_presets_sit_between_the_file_and_the_overrides():
     assert Config.build(preset="fine", **{"numerics.node_spacing_mm": 0.1}).noise_cells == 200
     both = Config.build(preset=("experiment", "fine"))
     assert (both.domain.width_mm, both.numerics.node_spacing_mm) == (200.0, 0.2)
+    # the experiment is the paper's injection (nozzle); its drainage is one override away
+    assert both.domain.geometry == "nozzle"
+    line = Config.build(preset="experiment", **{"domain.geometry": "line"})
+    assert (line.domain.geometry, line.domain.height_mm) == ("line", 300.0)
     # data < preset < overrides
     c = Config.from_toml("[numerics]\nnode_spacing_mm = 0.3\nstretch_start_mm = 2.0\n",
                          preset="fine", **{"numerics.stretch_start_mm": 0.8})

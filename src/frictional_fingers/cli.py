@@ -17,8 +17,8 @@ from .config import PRESETS, Config, ConfigError, parse_assignments
 preset_option = click.option(
     "--preset", "presets", multiple=True, type=click.Choice(sorted(PRESETS)),
     help="named settings, repeatable: closed (the run goes on after the front reaches a "
-         "wall, until the air does), experiment (the paper's 200 x 300 mm cell), fine (half "
-         "the node spacing: central injections branch)")
+         "wall, until the air does), experiment (the paper's injection: a nozzle on a 200 x "
+         "300 mm cell), fine (half the node spacing: central injections branch)")
 
 
 # for the duration estimate of a sweep: one core runs the default case at 50,000-67,000

@@ -40,8 +40,10 @@ PRESETS: dict[str, dict[str, Any]] = {
     # it and the growth goes on until the air itself reaches one (docs/validation.md,
     # section 5: branched patterns with pockets on 100 mm)
     "closed": {"domain.edge_stop": "air"},
-    # the cell of the paper's section II: 20 cm across, 30 cm long, inlet on a short side
-    "experiment": {"domain.width_mm": 200.0, "domain.height_mm": 300.0},
+    # the injection experiment of the paper's section II (its Fig. 3): a cell 20 cm across
+    # and 30 cm long, the nozzle on the middle of a short side (geometry line: its drainage)
+    "experiment": {"domain.width_mm": 200.0, "domain.height_mm": 300.0,
+                   "domain.geometry": "nozzle"},
     # half the paper's node spacing (grid, move and L noise halve with it), the bead
     # noise kept as wide as the default's (50 cells of 0.267 mm) at any spacing, the
     # stretched front passed on from 1.2 mm of chain, and the whole segment (1.2 mm)
