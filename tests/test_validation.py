@@ -75,6 +75,28 @@ def test_line_drainage_in_the_experiments_cell_encloses_pockets():
         assert s["pockets"] >= 1, s  # each at least Lambda^2 (analysis.sediment_pockets)
 
 
+def test_the_experiments_injection_cell_grows_branched_fingers_with_pockets():
+    """The paper's injection experiment (preset experiment: a nozzle on the
+    200 x 300 mm cell, sealed but for its far side), phi = 0.43, sweep seeds
+    0-1 (about 10 s): the fingers meet the sealed side walls, branch, close
+    pockets and break through at the far side. Over the 10 sweep seeds of
+    docs/validation.md section 6: Lambda 0.94-0.97 of the theory, 24-75 tips,
+    6-43 pockets, 15-31 % of the cell air at breakthrough; the bounds below
+    leave room below the smallest of them."""
+    for k in range(2):
+        result = simulate(Config.build(phi=0.43, seed=run_seed(0, k), preset="experiment"))
+        s = result.summary
+        assert s["stop_reason"] == "edge" and s["edge_step"] == s["steps"], s
+        assert 300.0 - result.chain_xy[:, 1].max() < result.config.max_thickness
+        assert abs(s["lambda_mm"] / s["lambda_theory_mm"] - 1) < 0.1, s
+        assert s["finger_tips"] >= 20 and s["pockets"] >= 5, s
+        assert s["air_area_mm2"] / (200.0 * 300.0) > 0.12, s
+        f, air = result.concentration, result.air_mask
+        for column in (0, -1):  # compact front against both side walls
+            assert ((f[:, column] >= 1.0) & ~air[:, column]).any()
+        assert s["mass_relative_drift"] < 1e-9 and s["self_crossings"] == 0
+
+
 FINE = {"numerics.node_spacing_mm": 0.2}  # delta halved; grid, move and L noise scale with it
 
 
