@@ -122,10 +122,11 @@ class Domain(_Section):
         # the walls an open chain's ends slide along (and the line's air side) hold the
         # inlet: a front there would end the run at once
         inlet = {"nozzle": ("bottom",), "line": ("left", "right", "bottom")}.get(self.geometry, ())
-        opened = sorted(set(self.open_walls or ()) & set(inlet))
+        walls = list(self.open_walls or ())
+        opened = sorted(set(walls) & set(inlet))
         if opened:
             allowed = [w for w in ("left", "right", "bottom", "top") if w not in inlet]
-            raise ValueError(f"domain.open_walls = {list(self.open_walls)}: "
+            raise ValueError(f"domain.open_walls = {walls}: "
                              f"{', '.join(opened)} holds the {self.geometry}'s inlet; allowed: "
                              f"{', '.join(allowed)}")
         return self

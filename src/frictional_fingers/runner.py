@@ -12,6 +12,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -99,7 +100,7 @@ def edge_fraction(sim: Simulation) -> float:
 
 
 @contextmanager
-def _catch_signals():
+def _catch_signals() -> Iterator[list[int]]:
     """Record SIGINT/SIGTERM instead of dying, so the loop can checkpoint."""
     caught: list[int] = []
 

@@ -224,9 +224,9 @@ class Simulation:
         if limits.max_steps:  # None or 0: no limit
             target = min(target, limits.max_steps)
         area_limit = self._area_limit()
-        pause_area = until_air_mm2 is not None and (area_limit <= 0 or until_air_mm2 < area_limit)
-        if pause_area:
-            area_limit = until_air_mm2
+        pause_area = False
+        if until_air_mm2 is not None and (area_limit <= 0 or until_air_mm2 < area_limit):
+            area_limit, pause_area = until_air_mm2, True
         t0 = time.perf_counter()
         every = self.config.output.series_every_steps
         while True:

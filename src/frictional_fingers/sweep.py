@@ -104,11 +104,11 @@ def finish_run(config: Config, out: Path) -> dict[str, Any]:
     from . import runner
 
     existing, summary = _existing(out, config)
+    if existing == "finished" and summary is not None:
+        return summary
     if existing == "resumable":
         return runner.resume_directory(out)
-    if existing == "new":
-        return runner.run_to_directory(config, out)
-    return summary
+    return runner.run_to_directory(config, out)
 
 
 def _existing(out: Path, config: Config) -> tuple[str, dict[str, Any] | None]:
