@@ -13,4 +13,4 @@ def test_the_public_api_type_checks(monkeypatch):
     monkeypatch.chdir(ROOT)  # the configured files are relative to the project root
     out, err, status = api.run(["--config-file", str(ROOT / "pyproject.toml")])
     assert status == 0, out + err
-    assert "Success: no issues found in 8 source files" in out
+    assert "Success: no issues found in 11 source files" in out

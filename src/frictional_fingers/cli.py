@@ -102,9 +102,9 @@ def run(phi, seed, width, height, max_steps, geometry, presets, name, config_fil
 @click.option("--quiet", "-q", is_flag=True, help="no progress output")
 def resume(directory: Path, quiet: bool) -> None:
     """Continue an interrupted run from its last checkpoint."""
-    data = storage.open_run(directory)
-    if data.finished:
-        raise UserError(f"{directory}: the run has finished ({data.summary['stop_reason']}); "
+    summary = storage.open_run(directory).summary
+    if summary is not None:
+        raise UserError(f"{directory}: the run has finished ({summary['stop_reason']}); "
                         "nothing to resume")
     _guarded(lambda: runner.resume_directory(directory, quiet=quiet), directory, quiet)
 

@@ -180,7 +180,7 @@ def write_movie(run, path, fps: int = 10, max_pixels: int = 720) -> int:
             step = max(1, int(np.ceil(max(img.shape[:2]) / max_pixels)))
             img = img[::step, ::step]
             img = img[: img.shape[0] // 2 * 2, : img.shape[1] // 2 * 2]  # even size for H.264
-            writer.append_data((img * 255).astype(np.uint8))
+            writer.append_data((img * 255).astype(np.uint8))  # type: ignore[attr-defined]
             frames += 1
     return frames
 
