@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
-from frictional_fingers import Config, RunFileError, Simulation, open_run
+from frictional_fingers import Config, RunFileError, Simulation, __version__, open_run
 from frictional_fingers.field import FULL
 from frictional_fingers.runner import resume_directory, run_to_directory
 from frictional_fingers.stepper import SERIES
@@ -265,6 +265,24 @@ def test_resume_of_finished_run_is_refused(finished, capsys):
     with pytest.raises(SystemExit) as stop:
         main(["resume", str(out)])
     assert stop.value.code == 2 and "finished" in capsys.readouterr().err
+
+
+def test_resume_of_a_run_from_another_version_says_so(tmp_path, capsys):
+    from frictional_fingers.cli import main
+    from frictional_fingers.storage import RunWriter
+
+    for name, version in (("same", __version__), ("older", "0.0.1")):
+        sim = Simulation(small())
+        (tmp_path / name).mkdir()
+        writer = RunWriter(tmp_path / name / "run.h5")
+        writer.create(sim, False, {})
+        sim.step(200)
+        writer.write(sim, [], {})
+        with h5py.File(tmp_path / name / "run.h5", "a") as f:
+            f.attrs["package_version"] = version
+        main(["resume", str(tmp_path / name), "--quiet"])
+        note = "was written by version 0.0.1, this is " + __version__
+        assert (note in capsys.readouterr().err) == (version != __version__)
 
 
 def test_run_file_does_not_grow_with_checkpoints(tmp_path):

@@ -102,10 +102,15 @@ def run(phi, seed, width, height, max_steps, geometry, presets, name, config_fil
 @click.option("--quiet", "-q", is_flag=True, help="no progress output")
 def resume(directory: Path, quiet: bool) -> None:
     """Continue an interrupted run from its last checkpoint."""
-    summary = storage.open_run(directory).summary
-    if summary is not None:
-        raise UserError(f"{directory}: the run has finished ({summary['stop_reason']}); "
+    data = storage.open_run(directory)
+    if data.summary is not None:
+        raise UserError(f"{directory}: the run has finished ({data.summary['stop_reason']}); "
                         "nothing to resume")
+    written = data.attrs.get("package_version")
+    if written != __version__:
+        click.echo(f"fingers: note: {directory} was written by version {written}, this is "
+                   f"{__version__}: the run goes on from its stored state and parameters, "
+                   f"not necessarily as {written} would have run it", err=True)
     _guarded(lambda: runner.resume_directory(directory, quiet=quiet), directory, quiet)
 
 
