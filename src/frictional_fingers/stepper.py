@@ -1111,20 +1111,20 @@ def step(st):
     moved, deficit = sweep_cells(st, cells, dareas, count, wx, wy, first, n, masses)
     stretch = prm[P_FRONT_STRETCH] > 0.0 and new_length > old_length
     thick = 0.0  # mean front thickness of the moving nodes (read before they move), mm
-    kbar = 0.0  # their mean curvature, 1/mm
+    per_length = 0.0  # area passed on per length of stretch, mm
     if stretch:
+        kbar = 0.0  # their mean curvature, 1/mm (for the annulus only)
+        annulus = prm[P_FRONT_STRETCH] > 1.5
         for r in range(n_moving):
             # a stagnant node (moved along when I_MOBILE_HALF < I_HALF) has no
             # free cell within L_max: its front is at least that thick
             mobile = ni[moving[r], STATE] == MOBILE
             thick += (st[0][moving[r], DIST] if mobile else prm[P_LMAX]) / n_moving
-            kbar += st[0][moving[r], KAPPA] / n_moving
-    # passed-on area per length of stretch: the front's thickness L, or (annulus)
-    # only what Eq. 10's annulus adds to the front pushed along the normals,
-    # L * L kappa / 2
-    per_length = thick
-    if prm[P_FRONT_STRETCH] > 1.5:
-        per_length = thick * max(0.0, 0.5 * thick * kbar)
+            if annulus:
+                kbar += st[0][moving[r], KAPPA] / n_moving
+        # the front's thickness L, or (annulus) only what Eq. 10's annulus adds to
+        # the front pushed along the normals, L * L kappa / 2
+        per_length = thick * max(0.0, 0.5 * thick * kbar) if annulus else thick
     _replace(st, moving, n_moving, wx, wy, first, n, before, after)
     ids = wi[WI_IDS, :n]
     for j in range(n):
