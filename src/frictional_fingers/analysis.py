@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import get_args
 
 import numpy as np
 from numba import njit
+
+from .config import Wall
 
 
 def polygon_area(xy: np.ndarray) -> float:
@@ -205,7 +208,7 @@ def _count_runs(mask: np.ndarray, closed: bool, min_gap: int) -> int:
     return runs
 
 
-EDGES = ("left", "right", "bottom", "top")
+EDGES: tuple[str, ...] = get_args(Wall)  # "left", "right", "bottom", "top"
 
 
 def sediment_pockets(air_mask: np.ndarray, concentration: np.ndarray, cell_mm: float,
@@ -264,9 +267,9 @@ def sweep_table(rows: list[dict]) -> list[dict]:
         lam = np.array([float(r["lambda_mm"]) for r in done])
         tips = _column(done, "finger_tips")
         pockets = _column(done, "pockets")
-        shares = [a / (w * h) for a, w, h in zip(_column(done, "air_area_mm2"),
-                                                 _column(done, "width_mm"),
-                                                 _column(done, "height_mm"))]
+        shares = [float(r["air_area_mm2"]) / (float(r["width_mm"]) * float(r["height_mm"]))
+                  for r in done if all(r.get(k) not in (None, "") for k in
+                                       ("air_area_mm2", "width_mm", "height_mm"))]
         stops: dict[str, int] = {}
         for r in done:
             stops[r["stop_reason"]] = stops.get(r["stop_reason"], 0) + 1

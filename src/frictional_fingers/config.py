@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import tomllib
 from collections.abc import Sequence
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 import tomli_w
@@ -74,6 +74,10 @@ class _Section(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
 
 
+# a wall of the domain: x = 0, x = W, y = 0, y = H (analysis.EDGES, geometry.WALLS)
+Wall = Literal["left", "right", "bottom", "top"]
+
+
 class Domain(_Section):
     """The cell seen from above."""
 
@@ -100,7 +104,7 @@ class Domain(_Section):
     end_nodes: Literal["slide", "pinned"] = Field(
         "slide", description="an open chain's end nodes slide along their wall, or stay put"
     )
-    open_walls: tuple[Literal["left", "right", "bottom", "top"], ...] | None = Field(
+    open_walls: tuple[Wall, ...] | None = Field(
         None, description="walls the sediment goes on beyond: a front that reaches one ends "
         "the run (breakthrough); the others are sealed, fronts pile up against them. Default "
         "(unset): all four for radial, the far side top for nozzle and line. On the command "
@@ -125,7 +129,7 @@ class Domain(_Section):
         walls = list(self.open_walls or ())
         opened = sorted(set(walls) & set(inlet))
         if opened:
-            allowed = [w for w in ("left", "right", "bottom", "top") if w not in inlet]
+            allowed = [w for w in get_args(Wall) if w not in inlet]
             raise ValueError(f"domain.open_walls = {walls}: "
                              f"{', '.join(opened)} holds the {self.geometry}'s inlet; allowed: "
                              f"{', '.join(allowed)}")

@@ -27,10 +27,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .analysis import EDGES
 from .stepper import BOTTOM, LEFT, RIGHT, TOP
 
 GEOMETRIES = ("radial", "nozzle", "line")
-WALLS = {"left": LEFT, "right": RIGHT, "bottom": BOTTOM, "top": TOP}  # config name: wall id
+# the walls' names (the config's domain.open_walls, analysis.EDGES): wall ids
+WALLS = dict(zip(EDGES, (LEFT, RIGHT, BOTTOM, TOP), strict=True))
 
 
 @dataclass(frozen=True)
