@@ -104,7 +104,7 @@ def finish_run(config: Config, out: Path) -> dict[str, Any]:
     from . import runner
 
     existing, summary = _existing(out, config)
-    if existing == "finished" and summary is not None:
+    if summary is not None:  # finished
         return summary
     if existing == "resumable":
         return runner.resume_directory(out)
@@ -123,8 +123,9 @@ def _existing(out: Path, config: Config) -> tuple[str, dict[str, Any] | None]:
         data = open_run(out)
         if data.attrs.get("package_version") != __version__:
             return "new", None
-        if data.finished:
-            return "finished", data.summary
+        summary = data.summary
+        if summary is not None:
+            return "finished", summary
         data.checkpoint()
     except (OSError, ValueError, RunFileError):
         return "new", None
