@@ -18,8 +18,8 @@ from frictional_fingers import Simulation, theory
 from frictional_fingers.sweep import run_seed
 
 
-def measure(sim: Simulation) -> tuple[float, int, int]:
-    s = sim.summary()
+def measure(s: dict) -> tuple[float, int, int]:
+    """Lambda = A_air / C now (mm), finger tips and pockets, from a run's summary."""
     return s["lambda_end_mm"], s["finger_tips"], s["pockets"]
 
 
@@ -43,10 +43,10 @@ def main():
             for share in shares:
                 sim.step(10**9, until_air_mm2=share * args.size ** 2)
                 if sim.air_area_mm2 >= share * args.size ** 2:
-                    rows[f"air {share:.0%}"].append(measure(sim))
+                    rows[f"air {share:.0%}"].append(measure(sim.summary()))
             sim.run()
             s = sim.summary()
-            rows["at the end"].append((s["lambda_end_mm"], s["finger_tips"], s["pockets"]))
+            rows["at the end"].append(measure(s))
             edge.append(s["lambda_mm"])
         print(f"phi {phi:g} (theory Lambda {lam_th:.2f} mm; Lambda when the front first "
               f"reached a wall {np.mean(edge):.2f} mm)")
