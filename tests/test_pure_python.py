@@ -8,12 +8,14 @@ import sys
 
 SCRIPT = """
 import hashlib, json, warnings
-from frictional_fingers import Config, Simulation
+import numba
+from frictional_fingers import Config, Simulation, stepper
 warnings.simplefilter("ignore", RuntimeWarning)  # uint64 wrap-around of the generator
 sim = Simulation(Config.build(phi=0.3, seed=1, **{"domain.width_mm": 20, "domain.height_mm": 20}))
 sim.step(300)  # from the initial disc: moves, deposits, stretched fronts, the queue
 print(json.dumps({"steps": sim.steps, "digest": hashlib.sha256(
-    sim.chain_xy.tobytes() + sim.concentration.tobytes()).hexdigest()}))
+    sim.chain_xy.tobytes() + sim.concentration.tobytes()).hexdigest(),
+    "jit": bool(not numba.config.DISABLE_JIT and hasattr(stepper.step, "py_func"))}))
 """
 
 
@@ -26,4 +28,5 @@ def _run(disable_jit: str) -> dict:
 
 def test_pure_python_kernels_run_the_same_simulation():
     compiled, pure = _run("0"), _run("1")
+    assert compiled.pop("jit") and not pure.pop("jit")  # the two paths really differ
     assert compiled["steps"] == 300 and pure == compiled
