@@ -1227,7 +1227,8 @@ def record_row(st, record, row):
 def run_recorded(st, max_steps, max_area, record, every):
     """Step until a stop condition, ``max_steps`` total steps or ``max_area``
     mm^2 of air (<= 0: no limit), writing a row of ``record`` (columns SERIES)
-    after every ``every``-th step and after the last one.
+    after every ``every``-th step and after a last step that stops the run
+    (:meth:`Simulation.step` adds the last row of a run that stops without one).
 
     Returns (result code, rows written); RECORD_FULL when ``record`` filled up.
     """
@@ -1238,10 +1239,12 @@ def run_recorded(st, max_steps, max_area, record, every):
             return STOP_MAX_AREA, rows
         if rows == record.shape[0]:
             return RECORD_FULL, rows
+        before = cnt[C_STEP]
         code = step(st)
         if code == NEED_GROW:
             return code, rows
-        if code != RUNNING or cnt[C_STEP] % every == 0:
+        # a rejected move counts no step: no second row for the same step
+        if cnt[C_STEP] != before and (code != RUNNING or cnt[C_STEP] % every == 0):
             record_row(st, record, rows)
             rows += 1
         if code != RUNNING:
