@@ -48,7 +48,8 @@ def test_move_share_follows_every_move_of_the_run_to_the_edge():
              re.findall(r"(\d+)-\s*\d+ mm\s+\d\.\d+\s+\((\d+) moves\)", out)]
     assert bands, out
     # on 40 mm the run reaches the edge before 48 mm: every step is counted once
-    steps = simulate(Config.build(**{"domain.width_mm": 40.0, "domain.height_mm": 40.0}))
+    steps = simulate(Config.build(**{"domain.width_mm": 40.0, "domain.height_mm": 40.0,
+                                     "domain.edge_stop": "front"}))
     assert sum(n for _, n in bands) == steps.summary["steps"]
     # the farthest move read from the step's nodes reaches the wall, 20 mm out
     assert bands[-1][0] >= 20
@@ -94,7 +95,7 @@ def test_deposit_figure_draws_the_four_readings(tmp_path):
     # the third row is the defaults
     for phi in (0.1, 0.3, 0.5):
         default = simulate(Config.build(phi=phi, seed=run_seed(0, 0), **{
-            "domain.width_mm": 40.0, "domain.height_mm": 40.0}))
+            "domain.width_mm": 40.0, "domain.height_mm": 40.0, "domain.edge_stop": "front"}))
         assert abs(lam["wedge + front stretch", phi] - default.lambda_mm) < 0.005
     # section 1: beads given to the link even the front out and broaden the fingers
     assert lam["link", 0.3] > lam["wedge + front stretch", 0.3]

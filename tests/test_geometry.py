@@ -132,7 +132,7 @@ def test_nozzle_grows_past_the_sealed_side_walls_to_the_open_far_side():
 def test_open_walls_choose_where_a_run_breaks_through():
     """domain.open_walls: a front that reaches an open wall ends the run, one
     that reaches a sealed wall piles up against it."""
-    tall = {"domain.width_mm": 16, "domain.height_mm": 60}
+    tall = {"domain.width_mm": 16, "domain.height_mm": 60, "domain.edge_stop": "front"}
     default = make("radial", 0.3, **tall)
     default.run()  # every wall open: the disc ends at the first side wall it meets
     assert default.open_edges == ("left", "right", "bottom", "top")

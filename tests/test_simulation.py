@@ -650,14 +650,16 @@ def test_a_checkpoint_from_before_a_new_parameter_resumes():
 
 def tip_over_side_thickness(**overrides):
     """Mean L of the nodes with kappa > 0.15 /mm over that of the nodes with
-    |kappa| < 0.05 /mm at the end of a default run (phi 0.3, seed 0)."""
+    |kappa| < 0.05 /mm when the front of a default run (phi 0.3, seed 0) first
+    reaches a wall (after that, fronts pile up against the walls)."""
     return _tip_over_side(tuple(sorted(overrides.items())))
 
 
 @functools.cache
 def _tip_over_side(overrides):
     """(the runs are deterministic: each reading is run once for all tests)"""
-    sim = Simulation(Config.build(phi=0.3, seed=0, **dict(overrides)))
+    sim = Simulation(Config.build(phi=0.3, seed=0, **{"domain.edge_stop": "front",
+                                                      **dict(overrides)}))
     sim.run()
     nf = sim._st[IX["nf"]]
     ids = sim.node_ids[sim.node_state == MOBILE]
@@ -717,7 +719,9 @@ def test_simulate_end_to_end():
     assert s["steps"] > 100 and s["nodes"] == len(result.chain_xy)
     assert s["air_area_mm2"] == pytest.approx(polygon_area(result.chain_xy), rel=1e-15)
     assert s["perimeter_mm"] == pytest.approx(polygon_perimeter(result.chain_xy), rel=1e-15)
-    assert s["lambda_mm"] == pytest.approx(s["air_area_mm2"] / s["perimeter_mm"])
+    assert s["lambda_end_mm"] == pytest.approx(s["air_area_mm2"] / s["perimeter_mm"])
+    if not 0 < s["edge_step"] < s["steps"]:  # else Lambda is the free pattern's, when its
+        assert s["lambda_mm"] == s["lambda_end_mm"]  # front first reached a wall
     assert result.lambda_mm == s["lambda_mm"]
     assert s["lambda_theory_mm"] == pytest.approx(theory.characteristic_length(0.3))
     assert s["finger_tips"] == finger_tips(result.chain_xy, True, s["lambda_theory_mm"])
@@ -773,14 +777,16 @@ def test_a_chain_longer_than_the_scratch_rows_starts_and_runs():
 
 
 def test_edge_stop_air_grows_on_after_the_front_reaches_a_wall():
-    """With ``domain.edge_stop = "air"`` a front that reaches a wall piles up
-    against it and the run goes on; until then it is the default run bit for
-    bit, so the summary's Lambda (taken when the front first reached a wall)
-    is the default run's, and lambda_end_mm is the pattern's at the end."""
+    """With ``domain.edge_stop = "air"`` (a central injection's default) a front
+    that reaches a wall piles up against it and the run goes on; until then it
+    is the run that stops there (``"front"``) bit for bit, so the summary's
+    Lambda (taken when the front first reached a wall) is that run's, and
+    lambda_end_mm is the pattern's at the end."""
     cfg = Config.build(phi=0.5, seed=0, **{"domain.width_mm": 40.0, "domain.height_mm": 40.0})
-    front = Simulation(cfg)
+    assert cfg.domain.edge_stop is None  # the geometry's own: air for radial
+    front = Simulation(cfg.replace(**{"domain.edge_stop": "front"}))
     assert front.run() == "edge"
-    air = Simulation(cfg.replace(**{"domain.edge_stop": "air"}))
+    air = Simulation(cfg)
     air.step(front.steps)
     np.testing.assert_array_equal(air.chain_xy, front.chain_xy)
     np.testing.assert_array_equal(air.concentration, front.concentration)

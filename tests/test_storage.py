@@ -57,7 +57,7 @@ def test_reopen_series_and_snapshots(finished):
     # every 10th step recorded plus the last
     assert len(s["step"]) == summary["steps"] // 10 + 1 + (summary["steps"] % 10 != 0)
     np.testing.assert_allclose(s["air_area_mm2"][-1], summary["air_area_mm2"], rtol=1e-9)
-    np.testing.assert_allclose(s["lambda_mm"][-1], summary["lambda_mm"], rtol=1e-9)
+    np.testing.assert_allclose(s["lambda_mm"][-1], summary["lambda_end_mm"], rtol=1e-9)
     np.testing.assert_allclose(s["time_s"][-1], summary["time_s"], rtol=1e-9)
     assert np.array_equal(s["mobile_nodes"], s["nodes"] - s["stagnant_nodes"])
     assert s["mobile_nodes"][-1] == summary["nodes"] - summary["stagnant_nodes"]
@@ -128,6 +128,7 @@ from pathlib import Path
 from frictional_fingers import Config
 from frictional_fingers.runner import Interrupted, run_to_directory
 cfg = Config.build(phi=0.1, seed=3, **{"domain.width_mm": 300, "domain.height_mm": 300,
+                                      "domain.edge_stop": "front",
                                       "output.checkpoint_every_s": 0.2})
 try:
     run_to_directory(cfg, Path(sys.argv[1]))

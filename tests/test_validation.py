@@ -20,7 +20,12 @@ SEEDS = 3
 
 
 def mean_lambda(phi, seeds=SEEDS, **overrides):
-    """Mean Lambda (mm) over ``seeds`` runs seeded as the sweep seeds them."""
+    """Mean Lambda (mm) over ``seeds`` runs seeded as the sweep seeds them.
+
+    A default central injection's Lambda is taken when its front first reaches
+    a wall; the runs stop there (``domain.edge_stop = "front"``), which gives
+    the same Lambda bit for bit (test_simulation checks it) in half the time."""
+    overrides = {"domain.edge_stop": "front", **overrides}
     lams = [simulate(Config.build(phi=phi, seed=run_seed(0, k), **overrides)).summary["lambda_mm"]
             for k in range(seeds)]
     return float(np.mean(lams))
@@ -97,7 +102,8 @@ def test_the_experiments_injection_cell_grows_branched_fingers_with_pockets():
         assert s["mass_relative_drift"] < 1e-9 and s["self_crossings"] == 0
 
 
-FINE = {"numerics.node_spacing_mm": 0.2}  # delta halved; grid, move and L noise scale with it
+# delta halved (grid, move and L noise scale with it); Lambda as mean_lambda takes it
+FINE = {"numerics.node_spacing_mm": 0.2, "domain.edge_stop": "front"}
 
 
 @pytest.fixture(scope="module")

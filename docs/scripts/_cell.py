@@ -1,5 +1,7 @@
 """What the central-injection scripts here share: a square cell of --size mm
-and the --set overrides of the fingers command."""
+and the --set overrides of the fingers command. They study the free growth,
+so their runs end when a front first reaches a wall (``domain.edge_stop =
+"front"``; ``--set domain.edge_stop=air`` grows on as a default run does)."""
 
 import argparse
 
@@ -19,5 +21,6 @@ def config(args: argparse.Namespace, phi: float, seed: int, **settings) -> Confi
     """A central injection at ``phi`` and ``seed`` in the --size cell, with the
     dotted-key ``settings`` and then the --set overrides."""
     return Config.build(phi=phi, seed=seed, **{"domain.width_mm": args.size,
-                                               "domain.height_mm": args.size, **settings,
+                                               "domain.height_mm": args.size,
+                                               "domain.edge_stop": "front", **settings,
                                                **parse_assignments(args.sets)})

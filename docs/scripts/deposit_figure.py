@@ -5,7 +5,8 @@
 Rows: beads to the link; to the wedge; to the wedge with the stretched front
 passed to the sides (the defaults); the same with each wedge filled only as
 deep as the node's front (``numerics.deposit = "wedge_front"``). phi = 0.1,
-0.3, 0.5 with the first seed of a sweep.
+0.3, 0.5 with the first seed of a sweep, each run until its front first
+reaches a wall (``domain.edge_stop = "front"``: the free growth).
 """
 
 import argparse
@@ -33,7 +34,8 @@ def main():
     ap.add_argument("--out", default="docs/img/validation-deposit.png", help="image file")
     ap.add_argument("--size", type=float, default=100.0, help="domain side, mm")
     args = ap.parse_args()
-    domain = {"domain.width_mm": args.size, "domain.height_mm": args.size}
+    domain = {"domain.width_mm": args.size, "domain.height_mm": args.size,
+              "domain.edge_stop": "front"}
     fig, axes = plt.subplots(len(READINGS), 3, figsize=(12, 4.2 * len(READINGS)))
     for row, (label, overrides) in enumerate(READINGS):
         for col, phi in enumerate((0.1, 0.3, 0.5)):

@@ -5,15 +5,16 @@
 Prints (1) the spread of A kappa and L over the nodes when the air area first
 reaches --disc-area mm^2 (the disc stage) and (2) at the end of the run, the
 mean L of the mobile nodes binned by curvature: tips (large kappa) against
-sides (kappa ~ 0). Uses the default config and seed 0 unless --set says otherwise.
+sides (kappa ~ 0). Uses the default config and seed 0 unless --set says otherwise,
+the run ending when its front first reaches a wall (``domain.edge_stop = "front"``).
 """
 
 import argparse
-import json
 
 import numpy as np
 
 from frictional_fingers import Config, Simulation
+from frictional_fingers.config import parse_assignments
 from frictional_fingers.chain import DIST, KAPPA
 
 BINS = [(-np.inf, -0.05), (-0.05, 0.05), (0.05, 0.15), (0.15, 0.25), (0.25, np.inf)]
@@ -31,13 +32,7 @@ def main():
     ap.add_argument("--disc-area", type=float, default=200.0)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args()
-    overrides = {}
-    for item in args.set:
-        key, value = item.split("=", 1)
-        try:
-            overrides[key] = json.loads(value)
-        except json.JSONDecodeError:
-            overrides[key] = value
+    overrides = {"domain.edge_stop": "front", **parse_assignments(args.set)}
     sim = Simulation(Config.build(phi=args.phi, **overrides))
     a_mm2 = sim.config.model.a_mm2
     sim.step(10**9, until_air_mm2=args.disc_area)

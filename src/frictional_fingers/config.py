@@ -37,8 +37,8 @@ class ConfigError(ValueError):
 # named sets of dotted-key settings (``Config.build(preset=...)``, ``--preset``)
 PRESETS: dict[str, dict[str, Any]] = {
     # a run that goes on after its front reaches a wall: the front piles up against
-    # it and the growth goes on until the air itself reaches one (docs/validation.md,
-    # section 5: branched patterns with pockets on 100 mm)
+    # it and the growth goes on until the air itself reaches one (a central
+    # injection's default since version 0.4; here for the nozzle and the line too)
     "closed": {"domain.edge_stop": "air"},
     # the injection experiment of the paper's section II (its Fig. 3): a cell 20 cm across
     # and 30 cm long, the nozzle on the middle of a short side (geometry line: its drainage)
@@ -84,7 +84,8 @@ class Domain(_Section):
     width_mm: float = Field(100.0, gt=0, description="domain size along x, mm")
     height_mm: float = Field(100.0, gt=0, description="domain size along y, mm")
     geometry: Literal["radial", "nozzle", "line"] = Field(
-        "radial", description="radial (central disc; any wall stops it), nozzle (half-disc "
+        "radial", description="radial (central disc; the air reaching any wall stops it), "
+        "nozzle (half-disc "
         "at y = 0; sealed side walls, the far side y = height stops it) or line (strip along "
         "y = 0; the far side stops it)"
     )
@@ -94,12 +95,13 @@ class Domain(_Section):
     initial_beads: Literal["front", "removed"] = Field(
         "front", description="beads of the initial air disc: pushed into a front, or removed"
     )
-    edge_stop: Literal["front", "air"] = Field(
-        "front", description="the run ends when the compact front ahead of the air reaches an "
+    edge_stop: Literal["front", "air"] | None = Field(
+        None, description="the run ends when the compact front ahead of the air reaches an "
         "open wall (front; see open_walls), or only when the air itself comes within a grid "
-        "cell of one "
-        "(air: a front that reaches a wall piles up against it, since the cells beyond a "
-        "wall count as full, and the growth goes on elsewhere)"
+        "cell of one (air: a front that reaches a wall piles up against it, since the cells "
+        "beyond a wall count as full, and the growth goes on elsewhere). Default (unset): "
+        "air for radial (the paper's scheme has no cells beyond the domain), front for "
+        "nozzle and line (the suspension leaves the cell through its open far side)"
     )
     end_nodes: Literal["slide", "pinned"] = Field(
         "slide", description="an open chain's end nodes slide along their wall, or stay put"

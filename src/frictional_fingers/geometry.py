@@ -5,7 +5,9 @@ All coordinates in mm, the domain is [0, W] x [0, H]; the inlet of the
 paper's section II is W = 200 mm across and H = 300 mm long).
 
 * ``radial``: a disc of air at the centre (closed chain, counter-clockwise);
-  the run ends when the air or its front reaches any wall.
+  the run ends when the air reaches any wall (SPEC section 7): a front that
+  gets there first piles up against it, since the paper's scheme has no
+  cells beyond the domain, and the growth goes on elsewhere.
 * ``nozzle``: a half-disc at the middle of the inlet side; the chain is open
   and its ends slide along the inlet wall. As in the paper's injection
   experiment the cell is sealed but for the short side opposite the nozzle:
@@ -16,7 +18,8 @@ paper's section II is W = 200 mm across and H = 300 mm long).
   run ends when the air reaches the far side y = H.
 
 The walls whose reaching ends a run are the geometry's open walls; the config's
-``domain.open_walls`` replaces them (the others are sealed).
+``domain.open_walls`` replaces them (the others are sealed), and
+``domain.edge_stop`` whether the air or its front must reach one.
 
 The air is always on the left of the chain direction.
 """
@@ -45,6 +48,7 @@ class Start:
     head_wall: int  # -1 for a closed chain
     tail_wall: int
     stop_walls: tuple[int, ...]
+    edge_stop: str  # what ends the run at a stop wall: "air" or its "front"
 
 
 def initial_interface(geometry: str, width: float, height: float, radius: float,
@@ -56,17 +60,17 @@ def initial_interface(geometry: str, width: float, height: float, radius: float,
         theta = 2 * np.pi * np.arange(n) / n
         xy = np.stack([width / 2 + radius * np.cos(theta),
                        height / 2 + radius * np.sin(theta)], axis=1)
-        return Start(xy, True, -1, -1, (LEFT, RIGHT, BOTTOM, TOP))
+        return Start(xy, True, -1, -1, (LEFT, RIGHT, BOTTOM, TOP), "air")
     if geometry == "nozzle":
         n = int(round(np.pi * radius / spacing)) + 1
         theta = np.pi * np.arange(n) / (n - 1)
         xy = np.stack([width / 2 + radius * np.cos(theta), radius * np.sin(theta)], axis=1)
         xy[0, 1] = xy[-1, 1] = 0.0  # the ends exactly on the inlet wall
-        return Start(xy, False, BOTTOM, BOTTOM, (TOP,))
+        return Start(xy, False, BOTTOM, BOTTOM, (TOP,), "front")
     if geometry == "line":
         n = int(round(width / spacing)) + 1
         xy = np.stack([np.linspace(width, 0.0, n), np.full(n, radius)], axis=1)
-        return Start(xy, False, RIGHT, LEFT, (TOP,))
+        return Start(xy, False, RIGHT, LEFT, (TOP,), "front")
     raise ValueError(f"geometry {geometry!r}: must be one of {', '.join(GEOMETRIES)}")
 
 

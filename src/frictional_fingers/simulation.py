@@ -144,6 +144,7 @@ class Simulation:
         iprm = self._int_params()
         walls = start.stop_walls if d.open_walls is None else [WALLS[w] for w in d.open_walls]
         iprm[S.I_STOP_WALLS] = sum(1 << w for w in set(walls))
+        iprm[S.I_EDGE_AIR] = int((d.edge_stop or start.edge_stop) == "air")
         st = (nf, ni, heap, free, cnt, acc, conc, air, initial_flags(conc, air), offsets, offdist,
               self._float_params(), iprm, rng, offstart) + stepper.scratch()
         if num.thickness_noise_mode != "per_evaluation":
@@ -202,7 +203,6 @@ class Simulation:
         p[S.I_DEPOSIT] = stepper.DEPOSITS[num.deposit]
         p[S.I_PINNED] = int(self.config.domain.end_nodes == "pinned")
         p[S.I_CURVE_FIT] = int(num.curvature_fit == "least_squares")
-        p[S.I_EDGE_AIR] = int(self.config.domain.edge_stop == "air")
         return p
 
     # -- stepping ----------------------------------------------------------
