@@ -801,6 +801,39 @@ def test_edge_stop_air_grows_on_after_the_front_reaches_a_wall():
     assert xy.min() >= 0.0 and xy.max() <= 40.0
 
 
+def test_the_most_pockets_are_counted_at_every_percent_of_the_cell():
+    """summary["pockets_most"]: the most pockets counted when the air passed
+    each whole percent of the cell's area, the same however the steps are
+    called (one run(), steps of 137, a resume from a checkpoint) and equal to
+    a count by hand at each percent. This 50 mm cell at phi = 0.3 closes a
+    pocket (at 67 % air) and compacts it again before it jams."""
+    cfg = Config.build(phi=0.3, seed=2, **{"domain.width_mm": 50.0, "domain.height_mm": 50.0})
+    whole = Simulation(cfg)
+    whole.run()
+    s = whole.summary()
+    assert s["pockets_most"] > s["pockets"] == 0
+    chunked = Simulation(cfg)
+    chunked.step(1000)
+    chunked = Simulation.from_state(cfg, chunked.state())
+    while chunked.proceed:
+        chunked.step(137)
+    c = chunked.summary()
+    assert (c["pockets_most"], c["pockets_most_air_mm2"]) == (
+        s["pockets_most"], s["pockets_most_air_mm2"])
+    by_hand = Simulation(cfg)
+    counts = []
+    for k in range(1, 101):
+        by_hand.step(10**9, until_air_mm2=k * 25.0)
+        if by_hand.air_area_mm2 >= k * 25.0:  # paused at the percent, not stopped
+            counts.append((by_hand.pockets()[0], by_hand.air_area_mm2))
+        if not by_hand.proceed:
+            break
+    most = max(counts, key=lambda c: c[0])
+    assert most[0] == s["pockets_most"]
+    assert most[1] == pytest.approx(s["pockets_most_air_mm2"], rel=1e-12)
+    np.testing.assert_array_equal(by_hand.chain_xy, whole.chain_xy)
+
+
 def test_edge_stop_air_from_the_nozzle_keeps_the_chain_in_the_cell():
     """An open chain whose front reached a side wall grows on, its ends sliding
     along the inlet wall, with the mass exact and the chain inside the cell."""

@@ -252,9 +252,11 @@ def test_reproduce_passes_its_settings_to_every_run(tmp_path, capsys):
     assert f"Lambda / theory by phi: 0.1: {ratio:.2f}, 0.2: " in printed
 
 
-def _row(phi, lam, setting, status="done", stop="edge", tips=3, pockets="", air="2500"):
+def _row(phi, lam, setting, status="done", stop="edge", tips=3, pockets="", air="2500",
+         most=""):
     return {"phi": str(phi), "lambda_mm": str(lam), "lambda_theory_mm": "5.0",
-            "finger_tips": str(tips), "pockets": str(pockets), "steps_per_s": "1000",
+            "finger_tips": str(tips), "pockets": str(pockets), "pockets_most": str(most),
+            "steps_per_s": "1000",
             "air_area_mm2": air, "width_mm": "100", "height_mm": "50", "stop_reason": stop,
             "status": status, "overrides": json.dumps({**setting, "phi": phi})}
 
@@ -262,8 +264,9 @@ def _row(phi, lam, setting, status="done", stop="edge", tips=3, pockets="", air=
 def test_sweep_table_groups_by_setting_and_phi():
     from frictional_fingers.analysis import sweep_table
 
-    rows = [_row(0.3, 5.0, {"noise.amplitude": 0.1}, pockets=1),
-            _row(0.3, 6.0, {"noise.amplitude": 0.1}, stop="all_stagnant", tips=5, air="1500"),
+    rows = [_row(0.3, 5.0, {"noise.amplitude": 0.1}, pockets=1, most=4),
+            _row(0.3, 6.0, {"noise.amplitude": 0.1}, stop="all_stagnant", tips=5, air="1500",
+                 most=1),
             _row(0.3, 9.9, {"noise.amplitude": 0.1}, status="failed"),
             _row(0.5, 3.0, {}, air="")]
     first, second = sweep_table(rows)
@@ -274,6 +277,7 @@ def test_sweep_table_groups_by_setting_and_phi():
     assert first["lambda_ratio"] == pytest.approx(1.1) and first["finger_tips"] == 4.0
     assert first["pockets"] == 1.0  # the run without a count (an older result) is left out
     assert second["pockets"] is None
+    assert first["pockets_most"] == 2.5 and second["pockets_most"] is None
     assert first["air_share"] == pytest.approx((0.5 + 0.3) / 2) and second["air_share"] is None
     assert first["stops"] == {"edge": 1, "all_stagnant": 1}
     assert second["setting"] == "base" and second["n"] == 1 and second["lambda_std_mm"] == 0
@@ -287,9 +291,9 @@ def test_table_cli(tmp_path, capsys):
                              {**_row(0.3, 5.0, {}, status="failed"), "run": "b"}])
     main(["table", str(tmp_path)])
     out = capsys.readouterr().out.splitlines()
-    assert out[0].split()[8:10] == ["air", "%"]
-    assert out[1].split()[:10] == ["base", "0.3", "1", "5.00", "±", "0.00", "1.00", "3.0",
-                                   "-", "50.0"]
+    assert out[0].split()[8:11] == ["most", "air", "%"]
+    assert out[1].split()[:11] == ["base", "0.3", "1", "5.00", "±", "0.00", "1.00", "3.0",
+                                   "-", "-", "50.0"]
     assert out[1].endswith("edge 1, failed 1")
     for bad in (tmp_path / "missing", tmp_path / "other.csv"):
         (tmp_path / "other.csv").write_text("a,b\n1,2\n")

@@ -14,8 +14,8 @@ import argparse
 import numpy as np
 
 from frictional_fingers import Config, Simulation
-from frictional_fingers.config import parse_assignments
 from frictional_fingers.chain import DIST, KAPPA
+from frictional_fingers.config import parse_assignments
 
 BINS = [(-np.inf, -0.05), (-0.05, 0.05), (0.05, 0.15), (0.15, 0.25), (0.25, np.inf)]
 

@@ -248,7 +248,8 @@ def sweep_table(rows: list[dict]) -> list[dict]:
     """Sweep rows grouped by their settings (the swept keys other than phi;
     "base" for runs of the sweep's base config alone) and phi: run count,
     Lambda mean and standard deviation (mm), Lambda over the theory, mean
-    finger tips, mean enclosed pockets, the air's mean share of the cell at
+    finger tips, mean enclosed pockets at the end and at most during the
+    run (counted at every percent of the cell's area), the air's mean share of the cell at
     the end (0-1), mean steps per second and how the runs stopped (tips and
     pockets over the runs that recorded them; None if none did). Rows whose
     status is not 'done' are counted in ``failed`` only."""
@@ -267,6 +268,7 @@ def sweep_table(rows: list[dict]) -> list[dict]:
         lam = np.array([float(r["lambda_mm"]) for r in done])
         tips = _column(done, "finger_tips")
         pockets = _column(done, "pockets")
+        most = _column(done, "pockets_most")
         shares = [float(r["air_area_mm2"]) / (float(r["width_mm"]) * float(r["height_mm"]))
                   for r in done if all(r.get(k) not in (None, "") for k in
                                        ("air_area_mm2", "width_mm", "height_mm"))]
@@ -283,6 +285,7 @@ def sweep_table(rows: list[dict]) -> list[dict]:
                 "lambda_ratio": float(lam.mean()) / theory,
                 "finger_tips": float(np.mean(tips)) if tips else None,
                 "pockets": float(np.mean(pockets)) if pockets else None,
+                "pockets_most": float(np.mean(most)) if most else None,
                 "air_share": float(np.mean(shares)) if shares else None,
                 "steps_per_s": float(np.mean([float(r["steps_per_s"]) for r in done]))})
         table.append(entry)

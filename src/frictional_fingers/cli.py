@@ -132,6 +132,9 @@ def _format_summary(s: dict[str, Any], out: Path) -> str:
     grown_on = (f"; when the front first reached a wall, step {edge}: "
                 f"{s['lambda_end_mm']:.3f} mm at the end"
                 if 0 < edge < s["steps"] else "")
+    most = s.get("pockets_most", 0)  # absent from summaries written before 0.4
+    share = 100 * s.get("pockets_most_air_mm2", 0.0) / (s["width_mm"] * s["height_mm"])
+    peak = f"; at most {most}, at {share:.0f} % air" if most > s["pockets"] else ""
     return "\n".join([
         f"run        {s['name']}  ->  {out}",
         f"stopped    {s['stop_reason']} after {s['steps']} steps "
@@ -141,7 +144,8 @@ def _format_summary(s: dict[str, Any], out: Path) -> str:
         f"Lambda     {s['lambda_mm']:.3f} mm  (theory {s['lambda_theory_mm']:.3f} mm, "
         f"ratio {s['lambda_mm'] / s['lambda_theory_mm']:.2f}{grown_on})",
         f"tips       {_count(s['finger_tips'], 'finger tip')} at the scale of the theory's "
-        f"Lambda; {_count(s['pockets'], 'enclosed pocket')} ({s['pocket_area_mm2']:.0f} mm2)",
+        f"Lambda; {_count(s['pockets'], 'enclosed pocket')} ({s['pocket_area_mm2']:.0f} mm2)"
+        f"{peak}",
         f"mass       drift {s['mass_relative_drift']:.1e}, in air {s['mass_in_air']:.3f} mm2",
     ])
 
@@ -252,8 +256,9 @@ def sweep(phi, seeds, seed, width, height, max_steps, geometry, presets, config_
 @click.argument("sweep_dir", type=click.Path(path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="print JSON")
 def table(sweep_dir: Path, as_json: bool) -> None:
-    """A sweep's results by setting and phi: Lambda, Lambda / theory, tips, pockets,
-    the air's share of the cell at the end (%), steps/s and stops."""
+    """A sweep's results by setting and phi: Lambda, Lambda / theory, tips, pockets
+    at the end and at most during the runs, the air's share of the cell at the end
+    (%), steps/s and stops."""
     from .analysis import sweep_table
     from .sweep import read_results
 
@@ -270,7 +275,7 @@ def table(sweep_dir: Path, as_json: bool) -> None:
         return
     width = max([len("setting")] + [len(e["setting"]) for e in entries])
     click.echo(f"{'setting':<{width}}  {'phi':>5} {'n':>3}  {'Lambda mm':>12} {'/theory':>7} "
-               f"{'tips':>5} {'pockets':>7} {'air %':>5} {'steps/s':>8}  stops")
+               f"{'tips':>5} {'pockets':>7} {'most':>5} {'air %':>5} {'steps/s':>8}  stops")
     for e in entries:
         stops = ", ".join(f"{k} {v}" for k, v in sorted(e["stops"].items()))
         if e["failed"]:
@@ -281,7 +286,8 @@ def table(sweep_dir: Path, as_json: bool) -> None:
         lam = f"{e['lambda_mm']:.2f} ± {e['lambda_std_mm']:.2f}"
         click.echo(f"{e['setting']:<{width}}  {e['phi']:5.3g} {e['n']:3d}  {lam:>12} "
                    f"{e['lambda_ratio']:7.2f} {_mean(e['finger_tips'], 5, 1)} "
-                   f"{_mean(e['pockets'], 7, 2)} {_mean(e['air_share'], 5, 1, 100)} "
+                   f"{_mean(e['pockets'], 7, 2)} {_mean(e['pockets_most'], 5, 1)} "
+                   f"{_mean(e['air_share'], 5, 1, 100)} "
                    f"{e['steps_per_s']:8.0f}  "
                    f"{stops}")
 

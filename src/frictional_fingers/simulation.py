@@ -34,6 +34,8 @@ from .laws import LAWS
 from .rng import new_state, uniform
 
 S = stepper  # slot names live in the stepper module
+# the pockets are counted each time the air grows by this share of the cell's area
+CENSUS_SHARE = 0.01
 # the arrays of the stepper's state tuple, in order
 STATE_ARRAYS = ("nf", "ni", "heap", "free", "cnt", "acc", "conc", "air", "flags", "offsets",
                 "offdist", "prm", "iprm", "rng", "offstart")
@@ -230,11 +232,16 @@ class Simulation:
         t0 = time.perf_counter()
         every = self.config.output.series_every_steps
         while True:
-            code, rows = stepper.run_recorded(self._st, target, area_limit, self._record, every)
+            census = self._next_census_mm2()
+            limit = census if area_limit <= 0 else min(area_limit, census)
+            code, rows = stepper.run_recorded(self._st, target, limit, self._record, every)
             if rows:
                 self._rows.append(self._record[:rows].copy())
             if code == stepper.NEED_GROW:
                 self._grow()
+            elif code == stepper.STOP_MAX_AREA and limit == census and (
+                    area_limit <= 0 or self.air_area_mm2 < area_limit):
+                self._take_census()
             elif code != stepper.RECORD_FULL:
                 break
         self.wall_s += time.perf_counter() - t0
@@ -266,6 +273,32 @@ class Simulation:
             flow = self.config.flow
             bounds.append(self.air_initial_mm2 + lim.max_time_s * flow.flux_mm3_per_s / flow.gap_mm)
         return min(bounds) if bounds else 0.0
+
+    def _census_mm2(self) -> float:
+        """Air area between two counts of the pockets: 1 % of the cell, mm^2."""
+        return CENSUS_SHARE * self.config.domain.width_mm * self.config.domain.height_mm
+
+    def _next_census_mm2(self) -> float:
+        return (int(self._st[4][S.C_CENSUS]) + 1) * self._census_mm2()
+
+    def _take_census(self) -> None:
+        """Count the pockets now (the air has passed the next whole percent of the
+        cell) and keep the most counted; the counts depend only on the run, not
+        on how its steps were called."""
+        cnt, acc = self._st[4], self._st[5]
+        cnt[S.C_CENSUS] = int(self.air_area_mm2 // self._census_mm2())
+        pockets = self.pockets()[0]
+        if pockets > cnt[S.C_POCKETS_PEAK]:
+            cnt[S.C_POCKETS_PEAK] = pockets
+            acc[S.A_PEAK_AREA] = self.air_area_mm2
+
+    def pockets(self) -> tuple[int, float]:
+        """The sediment pockets the pattern encloses now: (count, area mm^2), as
+        :func:`analysis.sediment_pockets` counts them with a least area of the
+        theory's Lambda squared and this run's open edges."""
+        lam = float(theory.characteristic_length(self.config.phi, self.config.model.a_mm2))
+        return sediment_pockets(self.air_mask, self.concentration, self.grid_mm, lam ** 2,
+                                self.open_edges)
 
     def _grow(self) -> None:
         nf, ni, heap, free, cnt = self._st[:5]
@@ -408,11 +441,11 @@ class Simulation:
         mass = self.mass_mm2
         cnt = self._st[4]
         lambda_theory = float(theory.characteristic_length(cfg.phi, cfg.model.a_mm2))
-        # a pocket is at least a square of the finger's half-width
-        pockets, pocket_area = sediment_pockets(self.air_mask, self.concentration,
-                                                cfg.numerics.grid_mm, lambda_theory ** 2,
-                                                self.open_edges)
+        pockets, pocket_area = self.pockets()
         acc = self._st[5]
+        peak, peak_area = int(cnt[S.C_POCKETS_PEAK]), float(acc[S.A_PEAK_AREA])
+        if pockets > peak:  # the end has more than any count before it
+            peak, peak_area = pockets, area
         edge_step = int(cnt[S.C_EDGE])
         if 0 < edge_step < self.steps:  # grown on after its front first reached a wall
             lam = float(acc[S.A_EDGE_AREA] / acc[S.A_EDGE_PERIM])
@@ -437,6 +470,8 @@ class Simulation:
             "finger_tips": finger_tips(xy, self.closed, lambda_theory),
             "pockets": pockets,
             "pocket_area_mm2": pocket_area,
+            "pockets_most": peak,
+            "pockets_most_air_mm2": peak_area,
             "time_s": self.time_s,
             "mass_initial": self.mass_initial,
             "mass_final": mass,

@@ -85,15 +85,19 @@ TO_LINK, TO_WEDGE, TO_WEDGE_FRONT = 0, 1, 2
 DEPOSITS = {"link": TO_LINK, "wedge": TO_WEDGE, "wedge_front": TO_WEDGE_FRONT}
 # counters
 (C_STEP, C_HEAD, C_NODES, C_HEAP, C_FREE, C_STOP, C_STAGNANT, C_DEFICIT,
- C_FALLBACK, C_TAIL, C_WALL_HEAD, C_WALL_TAIL, C_REJECTED, C_EDGE) = range(14)
-N_CNT = 14  # C_EDGE: the step at which the air or its front first reached a stop wall
-# (0: not yet; checkpoints of 13 predate it)
+ C_FALLBACK, C_TAIL, C_WALL_HEAD, C_WALL_TAIL, C_REJECTED, C_EDGE, C_CENSUS,
+ C_POCKETS_PEAK) = range(16)
+N_CNT = 16  # C_EDGE: the step at which the air or its front first reached a stop wall
+# (0: not yet; checkpoints of 13 predate it); C_CENSUS: the last whole percent of the
+# cell's area at which the air's pockets were counted, C_POCKETS_PEAK the most counted
+# (Simulation; checkpoints of 14 predate them)
 # walls: x = 0, x = W, y = 0, y = H; an open chain's ends lie on walls
 LEFT, RIGHT, BOTTOM, TOP = 0, 1, 2, 3
 # running totals: air area (mm^2), perimeter (mm), threshold of the last moved
 # node (mm), bead mass moved so far (mm^2)
-A_AREA, A_PERIM, A_PMIN, A_MOVED, A_EDGE_AREA, A_EDGE_PERIM = range(6)
-N_ACC = 6  # A_EDGE_*: air area and perimeter at step C_EDGE (checkpoints of 4 predate them)
+A_AREA, A_PERIM, A_PMIN, A_MOVED, A_EDGE_AREA, A_EDGE_PERIM, A_PEAK_AREA = range(7)
+N_ACC = 7  # A_EDGE_*: air area and perimeter at step C_EDGE (checkpoints of 4 predate them);
+# A_PEAK_AREA: the air area at the count of C_POCKETS_PEAK (checkpoints of 6 predate it)
 # what a step's new nodes reached (_reached_edge)
 NO_EDGE, FRONT_AT_EDGE, AIR_AT_EDGE = 0, 1, 2
 # step results / stop reasons

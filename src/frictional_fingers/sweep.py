@@ -30,7 +30,7 @@ RESULTS = "results.csv"
 COLUMNS = ("run", "status", "error", "phi", "seed", "seed_index", "geometry", "width_mm",
            "height_mm", "steps", "nodes", "stagnant_nodes", "air_area_mm2", "perimeter_mm",
            "lambda_mm", "lambda_end_mm", "edge_step", "lambda_theory_mm", "finger_tips",
-           "pockets", "pocket_area_mm2", "time_s", "mass_initial", "mass_final",
+           "pockets", "pocket_area_mm2", "pockets_most", "time_s", "mass_initial", "mass_final",
            "mass_relative_drift", "mass_in_air", "self_crossings", "wall_s", "steps_per_s",
            "stop_reason", "version", "overrides")
 
