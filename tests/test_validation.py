@@ -153,18 +153,19 @@ def test_with_a_physical_stretch_window_lambda_converges():
 
 
 @pytest.mark.parametrize(("phi", "share"), [(0.5, 0.30), (0.3, 0.45)])
-def test_the_closed_cell_grows_branched_fingers_that_enclose_pockets(phi, share):
-    """Run on past the first wall (``--preset closed``, docs/validation.md
-    section 5), the 100 mm cell fills with the paper's Fig. 9 patterns: by
-    30 % air at phi = 0.5 the sweep seeds 0-3 hold 14-20 tips and 3-6
-    enclosed pockets, by 45 % at phi = 0.3 15-21 tips and 1-3 pockets
-    (the default runs, which end at the first wall, enclose none). Lambda
-    is still taken when the front first reached a wall."""
+def test_the_100mm_cell_grows_branched_fingers_that_enclose_pockets(phi, share):
+    """A default central injection grows on past the first wall until the air
+    reaches one (SPEC section 7; fronts pile up against the walls), and the
+    100 mm cell fills with the paper's Fig. 9 patterns: by 30 % air at
+    phi = 0.5 the sweep seeds 0-3 hold 14-20 tips and 3-6 enclosed pockets,
+    by 45 % at phi = 0.3 15-21 tips and 1-3 pockets (runs that end when the
+    front first reaches a wall, ``domain.edge_stop = "front"``, enclose none).
+    Lambda is taken when the front first reached a wall."""
     from frictional_fingers import Simulation
 
     lam = characteristic_length(phi)
     for k in range(2):
-        sim = Simulation(Config.build(phi=phi, seed=run_seed(0, k), preset="closed"))
+        sim = Simulation(Config.build(phi=phi, seed=run_seed(0, k)))
         sim.step(10**9, until_air_mm2=share * 100.0 * 100.0)
         s = sim.summary()
         assert s["pockets"] >= 1 and s["finger_tips"] >= 10

@@ -16,9 +16,10 @@ from .config import PRESETS, Config, ConfigError, parse_assignments
 # --preset NAME, repeatable: named settings (config.PRESETS) under --set and the options
 preset_option = click.option(
     "--preset", "presets", multiple=True, type=click.Choice(sorted(PRESETS)),
-    help="named settings, repeatable: closed (the run goes on after the front reaches a "
-         "wall, until the air does), experiment (the paper's injection: a nozzle on a 200 x "
-         "300 mm cell), fine (half the node spacing: central injections branch)")
+    help="named settings, repeatable: closed (fronts pile up at every wall until the air "
+         "reaches one, as a central injection's do by default: for the nozzle and the "
+         "line), experiment (the paper's injection: a nozzle on a 200 x 300 mm cell), fine "
+         "(half the node spacing)")
 
 
 # for the duration estimate of a sweep: one core runs the default case at 50,000-67,000

@@ -113,6 +113,12 @@ class Domain(_Section):
         "line 'left+top', or 'sealed' for none"
     )
 
+    @property
+    def stop_at(self) -> Literal["front", "air"]:
+        """What must reach an open wall to end the run: edge_stop, or unset the
+        geometry's own (the air for radial, its front for nozzle and line)."""
+        return self.edge_stop or ("air" if self.geometry == "radial" else "front")
+
     @field_validator("open_walls", mode="before")
     @classmethod
     def _walls_from_text(cls, value: Any) -> Any:

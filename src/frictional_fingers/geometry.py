@@ -19,7 +19,8 @@ paper's section II is W = 200 mm across and H = 300 mm long).
 
 The walls whose reaching ends a run are the geometry's open walls; the config's
 ``domain.open_walls`` replaces them (the others are sealed), and
-``domain.edge_stop`` whether the air or its front must reach one.
+``domain.edge_stop`` whether the air or its front must reach one
+(``Domain.stop_at``: the air for ``radial``, the front for the others).
 
 The air is always on the left of the chain direction.
 """
@@ -48,7 +49,6 @@ class Start:
     head_wall: int  # -1 for a closed chain
     tail_wall: int
     stop_walls: tuple[int, ...]
-    edge_stop: str  # what ends the run at a stop wall: "air" or its "front"
 
 
 def initial_interface(geometry: str, width: float, height: float, radius: float,
@@ -60,17 +60,17 @@ def initial_interface(geometry: str, width: float, height: float, radius: float,
         theta = 2 * np.pi * np.arange(n) / n
         xy = np.stack([width / 2 + radius * np.cos(theta),
                        height / 2 + radius * np.sin(theta)], axis=1)
-        return Start(xy, True, -1, -1, (LEFT, RIGHT, BOTTOM, TOP), "air")
+        return Start(xy, True, -1, -1, (LEFT, RIGHT, BOTTOM, TOP))
     if geometry == "nozzle":
         n = int(round(np.pi * radius / spacing)) + 1
         theta = np.pi * np.arange(n) / (n - 1)
         xy = np.stack([width / 2 + radius * np.cos(theta), radius * np.sin(theta)], axis=1)
         xy[0, 1] = xy[-1, 1] = 0.0  # the ends exactly on the inlet wall
-        return Start(xy, False, BOTTOM, BOTTOM, (TOP,), "front")
+        return Start(xy, False, BOTTOM, BOTTOM, (TOP,))
     if geometry == "line":
         n = int(round(width / spacing)) + 1
         xy = np.stack([np.linspace(width, 0.0, n), np.full(n, radius)], axis=1)
-        return Start(xy, False, RIGHT, LEFT, (TOP,), "front")
+        return Start(xy, False, RIGHT, LEFT, (TOP,))
     raise ValueError(f"geometry {geometry!r}: must be one of {', '.join(GEOMETRIES)}")
 
 

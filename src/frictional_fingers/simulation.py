@@ -146,7 +146,7 @@ class Simulation:
         iprm = self._int_params()
         walls = start.stop_walls if d.open_walls is None else [WALLS[w] for w in d.open_walls]
         iprm[S.I_STOP_WALLS] = sum(1 << w for w in set(walls))
-        iprm[S.I_EDGE_AIR] = int((d.edge_stop or start.edge_stop) == "air")
+        iprm[S.I_EDGE_AIR] = int(d.stop_at == "air")
         st = (nf, ni, heap, free, cnt, acc, conc, air, initial_flags(conc, air), offsets, offdist,
               self._float_params(), iprm, rng, offstart) + stepper.scratch()
         if num.thickness_noise_mode != "per_evaluation":

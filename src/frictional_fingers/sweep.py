@@ -202,8 +202,11 @@ def read_results(path: Path) -> list[dict[str, Any]]:
 
 
 def estimate_steps(config: Config) -> float:
-    """Rough number of steps to breakthrough: a fifth of the domain displaced at
-    about half a segment's width times the move per step."""
+    """Rough number of steps to the end: a fifth of the domain displaced when
+    a front's reaching a wall ends the run, else (fronts pile up at the walls)
+    all the liquid part 1 - phi, at about half a segment's width times the
+    move per step."""
     num = config.numerics
     per_step = 0.5 * num.segment_nodes * num.node_spacing_mm * num.move
-    return 0.2 * config.domain.width_mm * config.domain.height_mm / per_step
+    share = 0.2 if config.domain.stop_at == "front" else 1.0 - config.phi
+    return share * config.domain.width_mm * config.domain.height_mm / per_step
