@@ -131,9 +131,12 @@ def test_at_half_the_spacing_lambda_stays_within_20_percent(fine, phi):
 @pytest.mark.slow
 def test_the_fine_preset_grows_branched_fingers_at_phi_05():
     """The ``fine`` preset (docs/validation.md section 5): all three
-    reproduction seeds at phi = 0.5 reach the edge with at least four finger
-    tips (measured 5, 9, 6); at the defaults they grow 2, 3 and 3."""
-    runs = [simulate(Config.build(preset="fine", phi=0.5, seed=run_seed(0, k))).summary
+    reproduction seeds at phi = 0.5 break out of their disc and reach a wall
+    with at least four finger tips (measured 5, 9, 6); at the default
+    spacing they grow 2, 3 and 3 by then. (The runs end there:
+    ``domain.edge_stop = "front"``.)"""
+    runs = [simulate(Config.build(preset="fine", phi=0.5, seed=run_seed(0, k),
+                                  **{"domain.edge_stop": "front"})).summary
             for k in range(SEEDS)]
     assert [s["stop_reason"] for s in runs] == ["edge"] * SEEDS
     assert min(s["finger_tips"] for s in runs) >= 4, [s["finger_tips"] for s in runs]

@@ -402,7 +402,8 @@ class Simulation:
 
     @property
     def lambda_mm(self) -> float:
-        """Characteristic length A_air / C, mm."""
+        """The pattern's A_air / C now, mm (the summary's ``lambda_mm`` is taken
+        when the front first reached a wall, if the run grew on after that)."""
         return self.air_area_mm2 / self.perimeter_mm
 
     @property
@@ -502,6 +503,8 @@ class Result:
 
     @property
     def lambda_mm(self) -> float:
+        """The summary's Lambda, mm: A_air / C when the front first reached a
+        wall, or at the end if it never did."""
         return float(self.summary["lambda_mm"])
 
 
