@@ -128,6 +128,12 @@ def _guarded(start, out: Path, quiet: bool) -> None:
         click.echo(_format_summary(summary, out))
 
 
+# what each stop reason means, for the run's printout
+STOPS = {"edge": "the air or its front reached an open wall", "all_stagnant": "no segment can move",
+         "max_steps": "the step limit", "max_air_area": "the air area limit",
+         "max_time": "the time limit", "chain_too_short": "the chain is too short to move"}
+
+
 def _format_summary(s: dict[str, Any], out: Path) -> str:
     edge = s.get("edge_step", 0)
     grown_on = (f"; when the front first reached a wall, step {edge}: "
@@ -138,7 +144,8 @@ def _format_summary(s: dict[str, Any], out: Path) -> str:
     peak = f"; at most {most}, at {share:.0f} % air" if most > s["pockets"] else ""
     return "\n".join([
         f"run        {s['name']}  ->  {out}",
-        f"stopped    {s['stop_reason']} after {s['steps']} steps "
+        f"stopped    {s['stop_reason']} ({STOPS.get(s['stop_reason'], '?')}) after "
+        f"{s['steps']} steps "
         f"({s['wall_s']:.2f} s, {s['steps_per_s']:.0f} steps/s)",
         f"air        {s['air_area_mm2']:.1f} mm2, perimeter {s['perimeter_mm']:.1f} mm, "
         f"{s['nodes']} nodes ({s['stagnant_nodes']} stagnant)",
