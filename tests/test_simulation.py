@@ -801,6 +801,21 @@ def test_edge_stop_air_grows_on_after_the_front_reaches_a_wall():
     assert xy.min() >= 0.0 and xy.max() <= 40.0
 
 
+def test_a_new_simulation_compiles_the_step_kernel_its_steps_use():
+    """Simulation() compiles the stepping kernel without taking a step, so a
+    run's wall_s (and steps/s) leaves numba's compiling out: the steps that
+    follow use that same specialization, none is added for their types."""
+    if not hasattr(stepper.run_recorded, "signatures"):
+        pytest.skip("kernels run as plain Python (NUMBA_DISABLE_JIT)")
+    sim = Simulation(Config.build(**TINY))
+    assert sim.steps == 0 and sim.series_array().shape[0] == 1
+    compiled = list(stepper.run_recorded.signatures)
+    assert len(compiled) == 1
+    sim.step(300)
+    sim.step(10**6, until_air_mm2=sim.air_area_mm2 + 5.0)
+    assert list(stepper.run_recorded.signatures) == compiled
+
+
 def test_the_most_pockets_are_counted_at_every_percent_of_the_cell():
     """summary["pockets_most"]: the most pockets counted when the air passed
     each whole percent of the cell's area, the same however the steps are

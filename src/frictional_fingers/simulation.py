@@ -83,6 +83,10 @@ class Simulation:
         self._code = int(_state.get("code", stepper.RUNNING))
         self._rows = [np.asarray(_state["series"], dtype=float).reshape(-1, len(stepper.SERIES))]
         self._record = np.empty((4096, len(stepper.SERIES)))
+        # compile (or load from numba's cache) the stepping kernel now, taking no
+        # step, so that wall_s and steps/s count the stepping alone
+        stepper.run_recorded(self._st, self.steps, 0.0, self._record,
+                             config.output.series_every_steps)
 
     @classmethod
     def from_state(cls, config: Config, state: dict[str, Any]) -> Simulation:
