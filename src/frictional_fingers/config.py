@@ -107,10 +107,10 @@ class Domain(_Section):
         "slide", description="an open chain's end nodes slide along their wall, or stay put"
     )
     open_walls: tuple[Wall, ...] | None = Field(
-        None, description="walls the sediment goes on beyond: a front that reaches one ends "
-        "the run (breakthrough); the others are sealed, fronts pile up against them. Default "
-        "(unset): all four for radial, the far side top for nozzle and line. On the command "
-        "line 'left+top', or 'sealed' for none"
+        None, description="walls whose reaching ends the run (breakthrough: by the air or "
+        "its front, see edge_stop); the others are sealed, fronts pile up against them. "
+        "Default (unset): all four for radial, the far side top for nozzle and line. On the "
+        "command line 'left+top', or 'sealed' for none"
     )
 
     @property
