@@ -14,18 +14,35 @@ def make(geometry, phi, width=40.0, height=60.0, seed=0, **kw):
         "domain.geometry": geometry, "domain.width_mm": width, "domain.height_mm": height, **kw}))
 
 
+def test_the_config_knows_each_geometry_s_inlet_walls():
+    """config.INLET_WALLS (which walls open_walls may not open) holds the walls
+    each geometry's chain starts its ends on, and no wall whose reaching ends
+    a run by default."""
+    from frictional_fingers.config import INLET_WALLS, OPEN_WALLS
+    from frictional_fingers.geometry import GEOMETRIES, WALLS
+
+    names = {wall: name for name, wall in WALLS.items()}
+    for geometry in GEOMETRIES:
+        start = initial_interface(geometry, 40, 60, 2.0, 0.4)
+        ends = {names[w] for w in (start.head_wall, start.tail_wall) if w >= 0}
+        assert ends <= set(INLET_WALLS[geometry]), geometry
+        assert not set(INLET_WALLS[geometry]) & set(OPEN_WALLS[geometry]), geometry
+
+
 def test_initial_interfaces():
     noz = initial_interface("nozzle", 40, 60, 3.0, 0.4)
     assert not noz.closed and noz.head_wall == noz.tail_wall == BOTTOM
     assert noz.xy[0, 1] == 0.0 and noz.xy[-1, 1] == 0.0
-    assert noz.stop_walls == (TOP,)  # the paper's cell: sealed except its far short side
+    # the paper's cell: sealed except its far short side
+    assert Config.build(**{"domain.geometry": "nozzle"}).domain.stop_walls == ("top",)
     np.testing.assert_allclose(np.hypot(noz.xy[:, 0] - 20, noz.xy[:, 1]), 3.0, rtol=1e-12)
     # air on the left: the half-disc has positive area
     m = len(noz.xy) - 1  # segments of the inscribed half polygon
     assert polygon_area(air_polygon("nozzle", noz.xy, 40, 60)) == pytest.approx(
         0.5 * 9.0 * m * np.sin(np.pi / m), rel=1e-12)
     line = initial_interface("line", 40, 60, 2.0, 0.4)
-    assert (line.head_wall, line.tail_wall) == (RIGHT, LEFT) and line.stop_walls == (TOP,)
+    assert (line.head_wall, line.tail_wall) == (RIGHT, LEFT)
+    assert Config.build(**{"domain.geometry": "line"}).domain.stop_walls == ("top",)
     assert polygon_area(air_polygon("line", line.xy, 40, 60)) == pytest.approx(80.0, rel=1e-12)
 
 

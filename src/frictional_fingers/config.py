@@ -76,6 +76,15 @@ class _Section(BaseModel):
 
 # a wall of the domain: x = 0, x = W, y = 0, y = H (analysis.EDGES, geometry.WALLS)
 Wall = Literal["left", "right", "bottom", "top"]
+# each geometry's walls (geometry.py draws its chain): those that hold its inlet (an
+# open chain's ends slide along them, the line's air lies on the third), those whose
+# reaching ends a run by default, and what must reach one: the air or its front
+INLET_WALLS: dict[str, tuple[Wall, ...]] = {
+    "radial": (), "nozzle": ("bottom",), "line": ("left", "right", "bottom")}
+OPEN_WALLS: dict[str, tuple[Wall, ...]] = {
+    "radial": ("left", "right", "bottom", "top"), "nozzle": ("top",), "line": ("top",)}
+STOP_AT: dict[str, Literal["front", "air"]] = {"radial": "air", "nozzle": "front",
+                                               "line": "front"}
 
 
 class Domain(_Section):
@@ -116,8 +125,14 @@ class Domain(_Section):
     @property
     def stop_at(self) -> Literal["front", "air"]:
         """What must reach an open wall to end the run: edge_stop, or unset the
-        geometry's own (the air for radial, its front for nozzle and line)."""
-        return self.edge_stop or ("air" if self.geometry == "radial" else "front")
+        geometry's own (STOP_AT: the air for radial, its front for nozzle and line)."""
+        return self.edge_stop or STOP_AT[self.geometry]
+
+    @property
+    def stop_walls(self) -> tuple[Wall, ...]:
+        """The walls whose reaching ends the run: open_walls, or unset the
+        geometry's own (OPEN_WALLS); the others are sealed."""
+        return OPEN_WALLS[self.geometry] if self.open_walls is None else self.open_walls
 
     @field_validator("open_walls", mode="before")
     @classmethod
@@ -133,7 +148,7 @@ class Domain(_Section):
     def _inlet_sealed(self) -> Domain:
         # the walls an open chain's ends slide along (and the line's air side) hold the
         # inlet: a front there would end the run at once
-        inlet = {"nozzle": ("bottom",), "line": ("left", "right", "bottom")}.get(self.geometry, ())
+        inlet = INLET_WALLS[self.geometry]
         walls = list(self.open_walls or ())
         opened = sorted(set(walls) & set(inlet))
         if opened:

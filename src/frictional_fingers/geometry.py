@@ -17,10 +17,10 @@ paper's section II is W = 200 mm across and H = 300 mm long).
   cell from the right wall to the left one, its ends slide along them; the
   run ends when the air reaches the far side y = H.
 
-The walls whose reaching ends a run are the geometry's open walls; the config's
-``domain.open_walls`` replaces them (the others are sealed), and
-``domain.edge_stop`` whether the air or its front must reach one
-(``Domain.stop_at``: the air for ``radial``, the front for the others).
+The walls whose reaching ends a run, and whether the air or its front must
+reach one, are the config's (``config.OPEN_WALLS`` and ``STOP_AT``, which
+``domain.open_walls`` and ``domain.edge_stop`` replace; the other walls are
+sealed).
 
 The air is always on the left of the chain direction.
 """
@@ -41,14 +41,14 @@ WALLS = dict(zip(EDGES, (LEFT, RIGHT, BOTTOM, TOP), strict=True))
 
 @dataclass(frozen=True)
 class Start:
-    """An initial interface: nodes, whether the chain is closed, its end walls
-    and the walls whose reaching ends the run."""
+    """An initial interface: nodes, whether the chain is closed and its end
+    walls (the walls whose reaching ends a run are the config's
+    ``Domain.stop_walls``)."""
 
     xy: np.ndarray
     closed: bool
     head_wall: int  # -1 for a closed chain
     tail_wall: int
-    stop_walls: tuple[int, ...]
 
 
 def initial_interface(geometry: str, width: float, height: float, radius: float,
@@ -60,17 +60,17 @@ def initial_interface(geometry: str, width: float, height: float, radius: float,
         theta = 2 * np.pi * np.arange(n) / n
         xy = np.stack([width / 2 + radius * np.cos(theta),
                        height / 2 + radius * np.sin(theta)], axis=1)
-        return Start(xy, True, -1, -1, (LEFT, RIGHT, BOTTOM, TOP))
+        return Start(xy, True, -1, -1)
     if geometry == "nozzle":
         n = int(round(np.pi * radius / spacing)) + 1
         theta = np.pi * np.arange(n) / (n - 1)
         xy = np.stack([width / 2 + radius * np.cos(theta), radius * np.sin(theta)], axis=1)
         xy[0, 1] = xy[-1, 1] = 0.0  # the ends exactly on the inlet wall
-        return Start(xy, False, BOTTOM, BOTTOM, (TOP,))
+        return Start(xy, False, BOTTOM, BOTTOM)
     if geometry == "line":
         n = int(round(width / spacing)) + 1
         xy = np.stack([np.linspace(width, 0.0, n), np.full(n, radius)], axis=1)
-        return Start(xy, False, RIGHT, LEFT, (TOP,))
+        return Start(xy, False, RIGHT, LEFT)
     raise ValueError(f"geometry {geometry!r}: must be one of {', '.join(GEOMETRIES)}")
 
 

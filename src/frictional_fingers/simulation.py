@@ -148,8 +148,7 @@ class Simulation:
             config.max_thickness / dg + 1.0, np.radians(num.sector_deg) / 2.0)
         rng = new_state(seeds[1])
         iprm = self._int_params()
-        walls = start.stop_walls if d.open_walls is None else [WALLS[w] for w in d.open_walls]
-        iprm[S.I_STOP_WALLS] = sum(1 << w for w in set(walls))
+        iprm[S.I_STOP_WALLS] = sum(1 << WALLS[w] for w in set(d.stop_walls))
         iprm[S.I_EDGE_AIR] = int(d.stop_at == "air")
         st = (nf, ni, heap, free, cnt, acc, conc, air, initial_flags(conc, air), offsets, offdist,
               self._float_params(), iprm, rng, offstart) + stepper.scratch()
