@@ -849,6 +849,22 @@ def test_the_most_pockets_are_counted_at_every_percent_of_the_cell():
     np.testing.assert_array_equal(by_hand.chain_xy, whole.chain_xy)
 
 
+def test_a_count_of_the_pockets_always_moves_on_to_the_next_percent():
+    """Where the air area equals a multiple of the census step exactly, the
+    floor of their quotient can round one below it (20 mm x 19.9 mm: 3 x 3.98
+    // 3.98 = 2.0); the count must still move on, or the same pause would come
+    back at once and the run never end."""
+    from frictional_fingers.simulation import CENSUS_SHARE
+
+    sim = Simulation(Config.build(**{"domain.width_mm": 20.0, "domain.height_mm": 19.9}))
+    step = CENSUS_SHARE * 20.0 * 19.9
+    assert (3 * step) // step == 2.0  # the rounding this test is about
+    cnt, acc = sim._st[IX["cnt"]], sim._st[IX["acc"]]
+    cnt[stepper.C_CENSUS], acc[stepper.A_AREA] = 2, 3 * step
+    sim._take_census()
+    assert cnt[stepper.C_CENSUS] == 3 and sim._next_census_mm2() > acc[stepper.A_AREA]
+
+
 def test_edge_stop_air_from_the_nozzle_keeps_the_chain_in_the_cell():
     """An open chain whose front reached a side wall grows on, its ends sliding
     along the inlet wall, with the mass exact and the chain inside the cell."""

@@ -289,7 +289,10 @@ class Simulation:
         cell) and keep the most counted; the counts depend only on the run, not
         on how its steps were called."""
         cnt, acc = self._st[4], self._st[5]
-        cnt[S.C_CENSUS] = int(self.air_area_mm2 // self._census_mm2())
+        # at least the percent just passed, even where rounding puts the area a hair
+        # below its multiple of the step (else the same pause would come back at once)
+        passed = int(self.air_area_mm2 // self._census_mm2())
+        cnt[S.C_CENSUS] = max(int(cnt[S.C_CENSUS]) + 1, passed)
         pockets = self.pockets()[0]
         if pockets > cnt[S.C_POCKETS_PEAK]:
             cnt[S.C_POCKETS_PEAK] = pockets
