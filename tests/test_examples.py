@@ -45,3 +45,19 @@ def test_the_benchmark_refuses_a_bad_setting_naming_it():
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "numerics.mobile_nodes = 4" in proc.stderr and "odd" in proc.stderr
+
+
+def test_every_image_the_docs_show_is_in_the_repository():
+    """README.md and docs/*.md show images by relative paths ![...](path); each
+    must exist (images are renamed as the defaults change)."""
+    import re
+
+    root = EXAMPLES.parent
+    pages = [root / "README.md", *sorted((root / "docs").glob("*.md")),
+             root / "benchmarks" / "README.md"]
+    shown = 0
+    for page in pages:
+        for target in re.findall(r"!\[[^\]]*\]\(([^)\s]+)\)", page.read_text()):
+            assert (page.parent / target).is_file(), f"{page.name}: {target}"
+            shown += 1
+    assert shown >= 20  # the pages do show images: the pattern above finds them
