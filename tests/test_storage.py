@@ -71,14 +71,28 @@ def test_reopen_series_and_snapshots(finished):
     assert last.chain_xy.shape == (summary["nodes"], 2)
     assert last.concentration.shape == last.air_fraction.shape
     # the same run in memory: the snapshot's compact front is exact, the rest
-    # within float32 rounding of the change
+    # within float32 rounding of the change, but in cells wholly covered by air
+    # (no liquid, no beads), where it is the reference's
     sim = Simulation(small())
     sim.run()
-    compact = sim.concentration >= FULL
+    with h5py.File(out / "run.h5", "r") as f:
+        reference = f["reference_concentration"][()]
+    covered = sim.air_fraction.astype(np.float32) >= 1.0  # as the run file stores it
+    assert covered.sum() > 1000
+    compact = (sim.concentration >= FULL) & ~covered
     assert compact.sum() > 100
-    np.testing.assert_array_equal(last.concentration >= FULL, compact)
+    np.testing.assert_array_equal(last.concentration >= FULL, compact | (
+        covered & (reference >= FULL)))
     assert np.all(last.concentration[compact] == 1.0)
-    np.testing.assert_allclose(last.concentration, sim.concentration, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(last.concentration[~covered], sim.concentration[~covered],
+                               rtol=0, atol=1e-7)
+    np.testing.assert_array_equal(last.concentration[covered],
+                                  reference[covered])
+    # so the beads it holds are the run's
+    cell = sim.grid_mm ** 2
+    held = lambda f, a: float(np.sum(f * (1.0 - a)) * cell)  # noqa: E731
+    assert held(last.concentration, last.air_fraction) == pytest.approx(
+        held(sim.concentration, sim.air_fraction), rel=1e-6)
 
 
 @pytest.mark.parametrize("stops", [[1], [700, 2300], [1500, 1501, 4000]])
@@ -304,7 +318,9 @@ def test_run_file_does_not_grow_with_checkpoints(tmp_path):
 
 def test_snapshot_field_round_trip(tmp_path):
     """A snapshot's concentration is stored as a float32 change from the
-    reference field: it reads back to within float32 rounding (1e-6)."""
+    reference field: it reads back to within float32 rounding (1e-6), but in
+    cells wholly covered by air, which hold no beads: there it is the
+    reference's (the beads it holds are the run's to rounding)."""
     from frictional_fingers.storage import RunWriter, snapshot_of
 
     config = small()
@@ -314,7 +330,13 @@ def test_snapshot_field_round_trip(tmp_path):
     sim.step(3000)
     writer.write(sim, [snapshot_of(sim, writer.reference)], {})
     snap = open_run(tmp_path).snapshot(0)
-    np.testing.assert_allclose(snap.concentration, sim.concentration, rtol=0, atol=1e-6)
+    covered = sim.air_fraction.astype(np.float32) >= 1.0  # as the run file stores it
+    assert covered.sum() > 100
+    np.testing.assert_allclose(snap.concentration[~covered], sim.concentration[~covered],
+                               rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(snap.concentration[covered], writer.reference[covered])
+    held = (snap.concentration * (1.0 - snap.air_fraction)).sum() * sim.grid_mm ** 2
+    assert held == pytest.approx(sim.mass_mm2, rel=1e-6)
     np.testing.assert_allclose(snap.air_fraction, sim.air_fraction, rtol=0, atol=1e-6)
     assert np.array_equal(snap.chain_xy, sim.chain_xy)
 

@@ -73,7 +73,10 @@ def dependency_versions() -> dict[str, str]:
 
 @dataclass
 class Snapshot:
-    """The pattern at one step."""
+    """The pattern at one step. Its concentration is the run's but in cells
+    wholly covered by air (air_fraction 1 as stored, in float32), which hold no
+    liquid and no beads: there it is the reference field's (run files of 0.4
+    on)."""
 
     step: int
     air_area_mm2: float
@@ -105,7 +108,11 @@ class _Pending:
 
 def snapshot_of(sim, reference: np.ndarray) -> _Pending:
     """The state of ``sim`` to be stored, its fields cut to the window around
-    the pattern where they can differ from ``reference`` and from no air."""
+    the pattern where they can differ from ``reference`` and from no air. Cells
+    wholly covered by air (an air fraction of 1 in float32, as stored) hold no
+    beads whatever their f: their change is stored as 0 (and they are not
+    compact), which halves the stored change once the air fills much of the
+    cell."""
     from .stepper import C_FALLBACK
 
     xy = sim.chain_xy
@@ -120,11 +127,13 @@ def snapshot_of(sim, reference: np.ndarray) -> _Pending:
         j0 = max(int((xy[:, 1].min() - pad) / dg), 0)
         j1 = min(int((xy[:, 1].max() + pad) / dg) + 1, ny)
     win = (slice(j0, j1), slice(i0, i1))
-    conc = sim.concentration[win]
+    air = sim.air_fraction[win].astype(np.float32)
+    covered = air >= 1.0  # as stored: no liquid left, f (1 - air) = 0 whatever f is
+    conc = np.where(covered, reference[win], sim.concentration[win])
     return _Pending(sim.steps, sim.air_area_mm2, sim.time_s, xy, sim.node_state,
                     np.array([j0, j1, i0, i1], np.int64),
                     (conc - reference[win]).astype(np.float32),
-                    (conc >= FULL).astype(np.uint8), sim.air_fraction[win].astype(np.float32))
+                    (conc >= FULL).astype(np.uint8), air)
 
 
 class RunWriter:
