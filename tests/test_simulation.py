@@ -720,8 +720,9 @@ def test_simulate_end_to_end():
     assert s["air_area_mm2"] == pytest.approx(polygon_area(result.chain_xy), rel=1e-15)
     assert s["perimeter_mm"] == pytest.approx(polygon_perimeter(result.chain_xy), rel=1e-15)
     assert s["lambda_end_mm"] == pytest.approx(s["air_area_mm2"] / s["perimeter_mm"])
-    if not 0 < s["edge_step"] < s["steps"]:  # else Lambda is the free pattern's, when its
-        assert s["lambda_mm"] == s["lambda_end_mm"]  # front first reached a wall
+    # the default grows on past its first wall: Lambda is the free pattern's, taken then
+    # (test_edge_stop_air_grows_on_after_the_front_reaches_a_wall checks its value)
+    assert 0 < s["edge_step"] < s["steps"] and s["lambda_mm"] != s["lambda_end_mm"]
     assert result.lambda_mm == s["lambda_mm"]
     assert s["lambda_theory_mm"] == pytest.approx(theory.characteristic_length(0.3))
     assert s["finger_tips"] == finger_tips(result.chain_xy, True, s["lambda_theory_mm"])

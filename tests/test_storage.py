@@ -81,6 +81,7 @@ def test_reopen_series_and_snapshots(finished):
     assert covered.sum() > 1000
     compact = (sim.concentration >= FULL) & ~covered
     assert compact.sum() > 100
+    # (covered cells read the reference, compact around the initial disc)
     np.testing.assert_array_equal(last.concentration >= FULL, compact | (
         covered & (reference >= FULL)))
     assert np.all(last.concentration[compact] == 1.0)

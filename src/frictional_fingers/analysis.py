@@ -222,8 +222,9 @@ def sediment_pockets(air_mask: np.ndarray, concentration: np.ndarray, cell_mm: f
     undisturbed settled granular suspension" that a branched pattern leaves
     behind (the bays still open towards the sediment are not counted). The
     ``open_edges`` (of "left", "right", "bottom", "top"; rows are y, columns x)
-    are those the sediment goes on beyond; a region against a sealed wall
-    (a nozzle cell's side walls) can be a pocket.
+    are the run's open walls, those whose reaching ends it: a region touching
+    one is still open, one against a sealed wall (a nozzle cell's side walls)
+    can be a pocket.
     """
     from scipy import ndimage
 

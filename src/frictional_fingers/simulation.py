@@ -298,13 +298,17 @@ class Simulation:
             cnt[S.C_POCKETS_PEAK] = pockets
             acc[S.A_PEAK_AREA] = self.air_area_mm2
 
+    @property
+    def lambda_theory_mm(self) -> float:
+        """The steady-finger theory's Lambda for this run's phi and A, mm."""
+        return float(theory.characteristic_length(self.config.phi, self.config.model.a_mm2))
+
     def pockets(self) -> tuple[int, float]:
         """The sediment pockets the pattern encloses now: (count, area mm^2), as
         :func:`analysis.sediment_pockets` counts them with a least area of the
         theory's Lambda squared and this run's open edges."""
-        lam = float(theory.characteristic_length(self.config.phi, self.config.model.a_mm2))
-        return sediment_pockets(self.air_mask, self.concentration, self.grid_mm, lam ** 2,
-                                self.open_edges)
+        return sediment_pockets(self.air_mask, self.concentration, self.grid_mm,
+                                self.lambda_theory_mm ** 2, self.open_edges)
 
     def _grow(self) -> None:
         nf, ni, heap, free, cnt = self._st[:5]
@@ -344,8 +348,8 @@ class Simulation:
 
     @property
     def open_edges(self) -> tuple[str, ...]:
-        """The domain's open edges (analysis.EDGES): those a front reaching ends the
-        run; the others are sealed walls."""
+        """The domain's open edges (analysis.EDGES): those whose reaching (by the air
+        or its front, domain.edge_stop) ends the run; the others are sealed walls."""
         walls = int(self._st[12][S.I_STOP_WALLS])
         return tuple(name for name, wall in WALLS.items() if walls & (1 << wall))
 
@@ -447,7 +451,7 @@ class Simulation:
         perimeter = polygon_perimeter(xy, closed=self.closed)
         mass = self.mass_mm2
         cnt = self._st[4]
-        lambda_theory = float(theory.characteristic_length(cfg.phi, cfg.model.a_mm2))
+        lambda_theory = self.lambda_theory_mm
         pockets, pocket_area = self.pockets()
         acc = self._st[5]
         peak, peak_area = int(cnt[S.C_POCKETS_PEAK]), float(acc[S.A_PEAK_AREA])
