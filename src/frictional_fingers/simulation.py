@@ -214,7 +214,9 @@ class Simulation:
             2 * st.node_float.shape[0],
         )
         st.counters[S.C_FREE] = n_free
-        self._st = st._replace(node_float=nf, node_int=ni, heap=heap, free=free)
+        self._st = st._replace(
+            node_float=nf, node_int=ni, heap=heap, free=free, held=np.zeros(nf.shape[0], np.int64)
+        )
 
     # -- inspection --------------------------------------------------------
     @property

@@ -38,7 +38,8 @@ def kernel_state(arrays: dict[str, np.ndarray]) -> State:
 
     The arrays are used as they are, not copied.
     """
-    return State._make([*(arrays[name] for name in S.STORED), *S.scratch()])
+    capacity = arrays["node_float"].shape[0]
+    return State._make([*(arrays[name] for name in S.STORED), *S.scratch(capacity)])
 
 
 def float_params(config: Config) -> np.ndarray:

@@ -68,7 +68,6 @@ from .state import (
     W_GWORK,
     W_GX,
     W_GY,
-    WI_GATHER,
 )
 from .walls import mirror
 
@@ -383,7 +382,7 @@ def _top_is_valid(st):
     return node
 
 
-@njit(cache=True)
+@kernel
 def pick(st):
     """The centre of the next moving segment and its threshold (SPEC Eq. 6).
 
@@ -408,7 +407,7 @@ def pick(st):
     # is below the best draw so far; the argmin of the draws is exact
     best = np.inf
     best_node = -1
-    held = st.scratch_i[WI_GATHER]  # the nodes taken off the queue (a larger copy if needed)
+    held = st.held  # the nodes taken off the queue (each node at most once)
     n_held = 0
     while cnt[C_HEAP] > 0 and nf[heap[0], KEY] < best:
         node = _top_is_valid(st)
@@ -431,10 +430,6 @@ def pick(st):
             best = p
             best_node = node
         heap_remove(heap, nf, ni, cnt, C_HEAP, node)
-        if n_held == held.shape[0]:
-            bigger = np.empty(2 * n_held + 1, np.int64)
-            bigger[:n_held] = held
-            held = bigger
         held[n_held] = node
         n_held += 1
     for k in range(n_held):

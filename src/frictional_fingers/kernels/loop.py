@@ -10,9 +10,8 @@ caller, who asked for it: a step count or an air area at which an observer
 
 from __future__ import annotations
 
-from numba import njit
-
 from .deposits import deposit
+from .jit import kernel
 from .links import evaluate_node, update_geometry
 from .move import step
 from .state import (
@@ -32,7 +31,7 @@ from .state import (
 )
 
 
-@njit(cache=True)
+@kernel
 def initialize(st, ids, masses):
     """Geometry, initial front (beads of the initial air deposited) and queue."""
     n = ids.shape[0]
@@ -43,7 +42,7 @@ def initialize(st, ids, masses):
         evaluate_node(st, ids[k], False)
 
 
-@njit(cache=True)
+@kernel
 def record_row(st, record, row):
     """Write the state's SERIES columns into ``record[row]``."""
     cnt, acc = st.counters, st.totals
@@ -55,7 +54,7 @@ def record_row(st, record, row):
     record[row, 5] = cnt[C_STAGNANT]
 
 
-@njit(cache=True)
+@kernel
 def run(st, pause_step, pause_area, max_steps, max_area, max_area_code, record, every):
     """Step until a stop or a pause, writing a row of ``record`` (columns SERIES)
     after every ``every``-th step and after a last step that stops the run.

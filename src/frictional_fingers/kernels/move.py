@@ -12,7 +12,6 @@ the move touched. Lengths in mm.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from .chain import (
     DIST,
@@ -372,7 +371,7 @@ def _inside(st, wx, wy, first, last):
     return True
 
 
-@njit(cache=True)
+@kernel
 def step(st):
     """Advance the interface by one segment move; returns a step result code."""
     ni, cnt, acc, prm, iprm = st.node_int, st.counters, st.totals, st.params, st.switches

@@ -41,10 +41,13 @@ class State(NamedTuple):
     stencil_start: np.ndarray  # (2 nbins + 1,) where each bin's stencil begins
     scratch_f: np.ndarray  # (N_WS, WS_WIDTH) float64 scratch rows, slots W_*
     scratch_i: np.ndarray  # (N_WI, WS_WIDTH) int64 scratch rows, slots WI_*
+    held: np.ndarray  # (capacity,) int64 scratch: the nodes a pick takes off the queue
 
 
+# the scratch arrays, made fresh for a state (not stored)
+SCRATCH = ("scratch_f", "scratch_i", "held")
 # the arrays a checkpoint stores: all but the scratch
-STORED = State._fields[:-2]
+STORED = tuple(name for name in State._fields if name not in SCRATCH)
 
 # float parameters (st.params)
 (
@@ -174,13 +177,18 @@ W_TARGET = 16  # t, px, py, mx, my of the target spline (5 rows) + work (5 rows)
 W_PLACE = 26  # ts, cum, xs, ys of the arc-length table (4 rows)
 W_CLIP = 30  # polygon clipping scratch (4 rows)
 W_LOOPX, W_LOOPY, W_WINDOW = 34, 35, 36  # swept loop and its coverage window
-N_WS, N_WI, WS_WIDTH = 37, 5, 4096
-WI_SEG, WI_CELLS, WI_IDS, WI_MOVING, WI_GATHER = 0, 1, 2, 3, 4
+N_WS, N_WI, WS_WIDTH = 37, 4, 4096
+WI_SEG, WI_CELLS, WI_IDS, WI_MOVING = 0, 1, 2, 3
 
 # fixed nodes on each side of the moving segment that the target spline runs through
 BOUNDARY = 2
 
 
-def scratch() -> tuple[np.ndarray, np.ndarray]:
-    """Fresh scratch arrays (scratch_f, scratch_i) for a state."""
-    return np.zeros((N_WS, WS_WIDTH)), np.zeros((N_WI, WS_WIDTH), np.int64)
+def scratch(capacity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fresh scratch arrays (scratch_f, scratch_i, held) for a state of
+    ``capacity`` nodes."""
+    return (
+        np.zeros((N_WS, WS_WIDTH)),
+        np.zeros((N_WI, WS_WIDTH), np.int64),
+        np.zeros(capacity, np.int64),
+    )
