@@ -169,12 +169,14 @@ def _deposit_in_wedge(st, node, m):
             continue
         vx = (i + 0.5) * dg - x
         vy = (j + 0.5) * dg - y
-        d = np.sqrt(vx * vx + vy * vy)
-        if d > lmax or vx * ux + vy * uy < d * cos_half:
-            continue
+        # the wedge's sides before the sector: they reject more free cells,
+        # and need no square root (the tests commute)
         da = aex * (vx + x - ax) + aey * (vy + y - ay)
         db = bex * (vx + x - bx) + bey * (vy + y - by)
         if da < 0.0 or db < 0.0 or da + db < 0.5 * dg:
+            continue
+        d = np.sqrt(vx * vx + vy * vy)
+        if d > lmax or vx * ux + vy * uy < d * cos_half:
             continue
         m = add_beads(conc, air, flags, j * nx + i, m)
         if m <= 0.0:
