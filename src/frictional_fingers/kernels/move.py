@@ -300,6 +300,27 @@ def _rasterize_swept_loop(st, ox, oy, no, wx, wy, nw, shared_start, shared_end, 
     return count, 0.5 * area
 
 
+# how far (in cell fractions) a cell's air may exceed 1 by rounding before a move
+# is taken to sweep air that is already there
+AIR_OVERLAP = 1e-9
+
+
+@kernel
+def _sweeps_air(st, cells, dareas, count):
+    """Would the swept area's coverage take a cell's air fraction past 1?
+
+    The air fractions are the chain's exact coverage of the cells, so a sum
+    above 1 means the move's new path reaches into air elsewhere: through a
+    neighbouring part of the interface (two fronts that met). A crossing
+    that covers less than a cell's liquid share goes unseen here.
+    """
+    air = st.air
+    for k in range(count):  # noqa: SIM110 (numba compiles no generator into any())
+        if air.flat[cells[k]] + dareas[k] > 1.0 + AIR_OVERLAP:
+            return True
+    return False
+
+
 @kernel
 def _replace(st, moving, n_moving, wx, wy, first, n, before, after):
     """Replace the moving nodes by the n new ones at (wx, wy)[first:first+n].
@@ -446,6 +467,12 @@ def step(st):
         # a move that gains no air (a cusp, where the target spline folds back)
         # is refused and its centre frozen: otherwise two such moves can undo
         # each other for ever
+        stagnate(st, centre)
+        cnt[C_REJECTED] += 1
+        return RUNNING
+    if _sweeps_air(st, cells, dareas, count):
+        # the move would cover air that is there already: it would cross
+        # another part of the interface, across a front thinner than a move
         stagnate(st, centre)
         cnt[C_REJECTED] += 1
         return RUNNING
