@@ -20,6 +20,7 @@ from .config import (
     parse_assignments,
     to_commented_toml,
 )
+from .kernels.state import C_STEP
 from .kernels.state import STOP_MEANINGS as STOPS
 
 # --preset NAME, repeatable: named settings (config.PRESETS) under --set and the options
@@ -189,7 +190,13 @@ def run(
 @cli.command()
 @click.argument("directory", type=click.Path(path_type=Path))
 @click.option("--quiet", "-q", is_flag=True, help="no progress output")
-def resume(directory: Path, quiet: bool) -> None:
+@click.option(
+    "--from-previous",
+    is_flag=True,
+    help="resume from the checkpoint before the last (when the last is damaged): "
+    "the run file is cut back to it and the steps since are run again",
+)
+def resume(directory: Path, quiet: bool, from_previous: bool) -> None:
     """Continue an interrupted run from its last checkpoint."""
     data = _open_run(directory)
     summary = _damaged(directory, "summary", lambda: data.summary)
@@ -197,7 +204,19 @@ def resume(directory: Path, quiet: bool) -> None:
         raise UserError(
             f"{directory}: the run has finished ({summary.get('stop_reason')}); nothing to resume"
         )
-    _check_checkpoint(directory, data)
+    if from_previous:
+        state = _check_checkpoint(directory, data, previous=True)
+        click.echo(
+            f"fingers: note: {directory}: resuming from the previous checkpoint (step "
+            f"{int(state['counters'][C_STEP])}); its last checkpoint and what was written "
+            "after the previous one are dropped",
+            err=True,
+        )
+    else:
+        try:
+            _check_checkpoint(directory, data)
+        except UserError as err:  # the last checkpoint damaged: is there an older one?
+            raise UserError(str(runner.damaged_checkpoint(data, directory, err))) from None
     written = data.attrs.get("package_version")
     if written != __version__:
         click.echo(
@@ -206,7 +225,11 @@ def resume(directory: Path, quiet: bool) -> None:
             f"not necessarily as {written} would have run it",
             err=True,
         )
-    _guarded(lambda: runner.resume_directory(directory, quiet=quiet), directory, quiet)
+    _guarded(
+        lambda: runner.resume_directory(directory, quiet=quiet, from_previous=from_previous),
+        directory,
+        quiet,
+    )
 
 
 # what reading a run file that h5py opens but whose content is damaged raises
@@ -227,16 +250,24 @@ def _open_run(directory: Path) -> storage.RunData:
     return _damaged(directory, "attributes", lambda: storage.open_run(directory))
 
 
-def _check_checkpoint(directory: Path, data: storage.RunData) -> None:
-    """The checkpoint's arrays of the types the kernels take and the grid's of the
-    config's shape: anything else would fail deep in the kernels (numba's typing) or
-    index out of bounds."""
+def _check_checkpoint(
+    directory: Path, data: storage.RunData, previous: bool = False
+) -> dict[str, Any]:
+    """The last (or ``previous``) checkpoint's arrays of the types the kernels take
+    and the grid's of the config's shape: anything else would fail deep in the
+    kernels (numba's typing) or index out of bounds. The previous checkpoint must
+    also match its checksums (the last one's are checked as the run resumes, so
+    that its error can offer the previous one). Returns its state."""
     import numpy as np
 
     from .kernels.state import STORED
     from .state import pack
 
-    state, _ = _damaged(directory, "checkpoint", data.checkpoint)
+    which = "checkpoint_previous" if previous else "checkpoint"
+    # the previous checkpoint's checksums too: it is taken only if it is intact
+    state, _ = _damaged(
+        directory, which, lambda: data.checkpoint(verify=previous, previous=previous)
+    )
     d = data.config.domain
     dg = data.config.numerics.grid_mm
     grid = (int(round(d.height_mm / dg)), int(round(d.width_mm / dg)))
@@ -256,7 +287,7 @@ def _check_checkpoint(directory: Path, data: storage.RunData) -> None:
                 else type(have).__name__
             )
             raise UserError(
-                f"{directory}: damaged run file (checkpoint/{name}: {got}, "
+                f"{directory}: damaged run file ({which}/{name}: {got}, "
                 f"expected {want.dtype} with {want.ndim} dimensions"
                 + (
                     f", {grid}"
@@ -265,6 +296,7 @@ def _check_checkpoint(directory: Path, data: storage.RunData) -> None:
                 )
                 + ")"
             )
+    return state
 
 
 def _guarded(start, out: Path, quiet: bool) -> None:

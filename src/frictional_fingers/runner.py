@@ -21,9 +21,10 @@ from pathlib import Path
 from typing import Any
 
 from .config import Config
+from .kernels.state import C_STEP
 from .observers import WALL_CHECK_STEPS, Checkpoints, Observer, Progress, Snapshots
 from .simulation import Simulation
-from .storage import RUN_FILE, RunFileError, RunWriter, open_run
+from .storage import RUN_FILE, DamagedCheckpoint, RunData, RunFileError, RunWriter, open_run
 
 LOCK_FILE = ".lock"
 # a lock file without a PID in it (its writer died between creating and writing it)
@@ -170,18 +171,76 @@ def _first_missing(path: Path) -> Path | None:
     return missing
 
 
-def resume_directory(out: Path, quiet: bool = True) -> dict[str, Any]:
-    """Continue the run in ``out`` from its last checkpoint."""
+def resume_directory(out: Path, quiet: bool = True, from_previous: bool = False) -> dict[str, Any]:
+    """Continue the run in ``out`` from its last checkpoint.
+
+    Parameters
+    ----------
+    out : path
+        The run directory.
+    quiet : bool
+        No progress bar.
+    from_previous : bool
+        Resume from the checkpoint before the last instead (when the last is
+        damaged): the run file is first cut back to it
+        (:meth:`.RunWriter.roll_back`), dropping the last checkpoint and the
+        series rows and snapshots written after the previous one; the run
+        then does that stretch again, with the same result.
+
+    Returns
+    -------
+    dict
+        The finished run's summary.
+
+    Raises
+    ------
+    RunFileError
+        A damaged last checkpoint says so in one line, and whether the
+        previous one is intact and how to resume from it
+        (:func:`damaged_checkpoint`); nothing is written.
+    """
     out = Path(out)
     lock = _lock(out) if out.is_dir() else None
     try:
         data = open_run(out)
-        sim, schedule_state = data.resume()
         writer = RunWriter(data.path)
+        if from_previous:
+            data.checkpoint(verify=True, previous=True)  # intact, before anything is cut
+            writer.roll_back()
+            data = open_run(out)
+        try:
+            sim, schedule_state = data.resume()
+        except DamagedCheckpoint as err:
+            raise damaged_checkpoint(data, out, err) from None
         return _drive(sim, _snapshots(data.config, writer, schedule_state), writer, out, quiet)
     finally:
         if lock is not None:
             _unlock(lock)
+
+
+def damaged_checkpoint(data: RunData, out: Path, err: Exception) -> RunFileError:
+    """The error for ``data``'s damaged last checkpoint (``err`` says how):
+    one line, which also says whether the previous checkpoint is intact and,
+    if it is, how to resume from it (``fingers resume OUT --from-previous``)."""
+    if not data.has_previous_checkpoint:
+        return RunFileError(f"{err} (no earlier checkpoint is kept)")
+    try:
+        state, _ = data.checkpoint(verify=True, previous=True)
+    except DamagedCheckpoint as prev:
+        return RunFileError(
+            f"{err}; the previous checkpoint is damaged too ({prev.array} does not "
+            "match its checksum): neither can be resumed"
+        )
+    except (RunFileError, KeyError, ValueError, TypeError, IndexError):
+        return RunFileError(
+            f"{err}, and the previous checkpoint cannot be read: neither can be resumed"
+        )
+    step = int(state["counters"][C_STEP])
+    return RunFileError(
+        f"{err}; the previous checkpoint (step {step}) is intact: "
+        f"`fingers resume {out} --from-previous` resumes from it "
+        "(the steps after it are run again, to the same result)"
+    )
 
 
 def _drive(

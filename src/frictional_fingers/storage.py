@@ -29,10 +29,23 @@ Layout of ``DIR/run.h5`` (format version 2)::
                           checkpoint before the run finished, one dataset per
                           array of kernels.state.State but the scratch; attrs: step,
                           mass_initial, air_initial_mm2, wall_s,
-                          next_snapshot_air_mm2, next_snapshot_step
+                          next_snapshot_air_mm2, next_snapshot_step, checksums
+                          (JSON: a CRC-32 of each array), and the rows the growing
+                          tables had when it was written: series_rows (of each
+                          /series column), index_rows, chain_rows and cells_rows
+                          (of /snapshots/index, chain and cells; written after 0.4.1)
+    /checkpoint_previous  the checkpoint before the last, as /checkpoint (only
+                          while the run goes on, and once two were written after
+                          0.4.1): a run whose last checkpoint is damaged resumes
+                          from it (:meth:`RunWriter.roll_back` cuts the tables
+                          back to its rows)
 
-Every array but the running checkpoint is compressed losslessly (gzip with
-shuffle). The file is only ever replaced whole: each write goes to a copy
+Every array but the running checkpoints is compressed losslessly (gzip with
+shuffle). The two running checkpoints take turns: each write renames the
+last to ``checkpoint_previous`` and rewrites the one before it in place as
+the new ``checkpoint`` (HDF5 links renamed, no data copied), so the file
+does not grow with checkpoints; the finished file keeps only the last,
+compressed. The file is only ever replaced whole: each write goes to a copy
 that is then renamed over the old file (``os.replace``). A run killed at any
 moment leaves the last complete file, which opens and resumes.
 """
@@ -77,11 +90,30 @@ V1_NAMES = {
     "offstart": "stencil_start",
 }
 RUN_FILE = "run.h5"
+CHECKPOINT = "checkpoint"  # the last checkpoint's group
+PREVIOUS = "checkpoint_previous"  # the one before it, while the run goes on
+SPARE = "checkpoint_spare"  # a name for the moment the two swap
+# a checkpoint's attributes holding the rows the growing tables had when it was written
+# (the series' columns each have series_rows), and the tables
+TABLE_ROWS = {
+    "series_rows": "series",
+    "index_rows": "snapshots/index",
+    "chain_rows": "snapshots/chain",
+    "cells_rows": "snapshots/cells",
+}
 DERIVED = ("time_s", "lambda_mm", "mobile_nodes")  # series columns computed from the others
 
 
 class RunFileError(Exception):
     """A run file that is missing, truncated, corrupted or not a run file."""
+
+
+class DamagedCheckpoint(RunFileError):
+    """A checkpoint whose array ``array`` does not match its stored checksum."""
+
+    def __init__(self, message: str, array: str):
+        super().__init__(message)
+        self.array = array
 
 
 def _h5py():
@@ -311,11 +343,12 @@ class RunWriter:
 
         While the run goes on, the file is read into memory and its checkpoint
         rewritten in place there (uncompressed, so that a checkpoint costs
-        little); the image goes to ``run.h5.tmp`` by plain writes, then
-        replaces the file. The last
-        write builds the file afresh from the old one's objects (HDF5 copies
-        their stored chunks as they are) with the last checkpoint compressed,
-        so the finished file has no unused space and is small.
+        little; the one written before stays as ``checkpoint_previous``, see
+        :func:`_rotate`); the image goes to ``run.h5.tmp`` by plain writes,
+        then replaces the file. The last write builds the file afresh from the
+        old one's objects (HDF5 copies their stored chunks as they are) with
+        the last checkpoint compressed and without the previous one, so the
+        finished file has no unused space and is small.
         """
         h5py = _h5py()
         tmp = self.path.with_name(self.path.name + ".tmp")
@@ -329,9 +362,9 @@ class RunWriter:
                 with h5py.File(self.path, "r") as old, h5py.File(tmp, "w", **IN_MEMORY) as f:
                     f.attrs.update(old.attrs)
                     for name in old:
-                        if name == "checkpoint":
+                        if name == CHECKPOINT:
                             _copy_compressed(old[name], f.create_group(name))
-                        else:
+                        elif name != PREVIOUS:  # a finished run resumes from none
                             old.copy(old[name], f, name=name)
                     self._fill(f, sim, snapshots, schedule, summary)
                     image = _image(f)
@@ -339,6 +372,8 @@ class RunWriter:
         _replace(tmp, self.path)
 
     def _fill(self, f, sim, snapshots, schedule, summary) -> None:
+        if summary is None:
+            _rotate(f)
         series = sim.series_array()
         g = f["series"]
         done = g[S.SERIES[0]].shape[0]
@@ -353,6 +388,48 @@ class RunWriter:
             _write_checkpoint(f, sim.state(), schedule)
         else:  # finished: nothing to resume, the last checkpoint is left as it was
             f.attrs["summary"] = json.dumps(summary)
+
+    def roll_back(self) -> int:
+        """Make the run file's previous checkpoint its last, as the file was
+        when that checkpoint was written: the series and the snapshot tables
+        cut back to the rows it records, the last checkpoint dropped. A run
+        resumed from it then runs the lost stretch again, exactly as before.
+
+        The file is built afresh in memory and replaces the old one whole, as
+        every write does.
+
+        Returns
+        -------
+        int
+            The checkpoint's step.
+
+        Raises
+        ------
+        RunFileError
+            If the file keeps no previous checkpoint or its rows do not fit
+            the tables.
+        """
+        h5py = _h5py()
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        with _writing(tmp, self.path):
+            with _open(self.path) as old, h5py.File(tmp, "w", **IN_MEMORY) as f:
+                if PREVIOUS not in old:
+                    raise RunFileError(f"{self.path}: no previous checkpoint to resume from")
+                previous = old[PREVIOUS]
+                rows = _rows_of(old, previous, self.path)
+                f.attrs.update(old.attrs)
+                for name in old:
+                    if name in ("series", "snapshots"):
+                        _copy_cut(old[name], f.create_group(name), rows, name)
+                    elif name not in (CHECKPOINT, PREVIOUS):
+                        old.copy(old[name], f, name=name)
+                old.copy(previous, f, name=CHECKPOINT)  # as it is stored: uncompressed
+                step = int(previous.attrs["step"])
+                image = _image(f)
+            _write_image(tmp, image)
+        _replace(tmp, self.path)
+        self._last = None  # the last snapshot kept is read when the next is taken
+        return step
 
 
 @contextmanager
@@ -493,10 +570,70 @@ def _apply(snaps, k: int, fields: StoredFields) -> None:
         fields.compact[j0:j1, i0:i1] = g["compact"][()]
 
 
+def _table_rows(f) -> dict[str, int]:
+    """The rows the growing tables have now, by the checkpoint attribute holding them."""
+    rows = {}
+    for key, path in TABLE_ROWS.items():
+        table = f[path][S.SERIES[0]] if path == "series" else f.get(path)
+        rows[key] = 0 if table is None else int(table.shape[0])
+    return rows
+
+
+def _rows_of(f, checkpoint, path: Path) -> dict[str, int]:
+    """The table rows the checkpoint group records; RunFileError if it records
+    none or more than the tables hold."""
+    have = _table_rows(f)
+    try:
+        rows = {key: int(checkpoint.attrs[key]) for key in TABLE_ROWS}
+    except KeyError:
+        raise RunFileError(
+            f"{path}: damaged run file: {checkpoint.name} does not record its table rows"
+        ) from None
+    for key, n in rows.items():
+        if not 0 <= n <= have[key]:
+            raise RunFileError(
+                f"{path}: damaged run file: {checkpoint.name} records {n} rows of "
+                f"{TABLE_ROWS[key]}, which has {have[key]}"
+            )
+    return rows
+
+
+def _copy_cut(source, target, rows: dict[str, int], name: str) -> None:
+    """The group ``source`` (/series or /snapshots) into the empty group
+    ``target`` with its growing tables cut to ``rows`` (those a checkpoint
+    records); anything else in it (the snapshot groups of format 1) as it is."""
+    cut = {path: rows[key] for key, path in TABLE_ROWS.items()}
+    target.attrs.update(source.attrs)
+    for child, data in source.items():
+        n = cut[name] if name == "series" else cut.get(f"{name}/{child}")
+        if n is None:
+            source.copy(data, target, name=child)
+            continue
+        target.create_dataset(
+            child, data=data[:n], maxshape=(None,), chunks=data.chunks, **COMPRESSION
+        )
+
+
+def _rotate(f) -> None:
+    """Keep the last checkpoint as the previous one: rename it
+    ``checkpoint_previous`` and the previous one (if any) ``checkpoint``, for
+    :func:`_write_checkpoint` to rewrite in place. A checkpoint that records
+    no table rows (format 1, or written by 0.4.1) cannot be gone back to: it
+    is rewritten in place instead."""
+    last = f.get(CHECKPOINT)
+    if last is None or "series_rows" not in last.attrs:
+        return
+    if PREVIOUS in f:
+        f.move(PREVIOUS, SPARE)
+    f.move(CHECKPOINT, PREVIOUS)
+    if SPARE in f:
+        f.move(SPARE, CHECKPOINT)
+
+
 def _write_checkpoint(f, state: dict[str, Any], schedule: dict[str, float]) -> None:
-    if "checkpoint" not in f:
-        f.create_group("checkpoint")
-    g = f["checkpoint"]
+    if CHECKPOINT not in f:
+        f.create_group(CHECKPOINT)
+    g = f[CHECKPOINT]
     for name in set(g) - set(state):  # a file of an older format, upgraded on its next write
         del g[name]
     g.attrs.pop("code", None)
@@ -523,6 +660,8 @@ def _write_checkpoint(f, state: dict[str, Any], schedule: dict[str, float]) -> N
         }
     )
     for key, value in schedule.items():
+        g.attrs[key] = value
+    for key, value in _table_rows(f).items():
         g.attrs[key] = value
 
 
@@ -616,24 +755,58 @@ class RunData:
         for k in range(len(self.snapshot_info)):
             yield self.snapshot(k)
 
-    def checkpoint(self, verify: bool = False) -> tuple[dict[str, Any], dict[str, float]]:
-        """(state for Simulation.from_state, snapshot schedule), migrated to
-        the present format from the file's. ``verify``: the arrays must match
-        the checksums stored with them (files written before they were stored have none),
-        else RunFileError."""
+    @property
+    def has_previous_checkpoint(self) -> bool:
+        """Does the file keep the checkpoint before the last (``checkpoint_previous``)?"""
         with _open(self.path) as f:
-            if "checkpoint" not in f:
-                raise RunFileError(f"{self.path}: no checkpoint to resume from")
-            g = f["checkpoint"]
-            state: dict[str, Any] = {name: g[name][()] for name in g}
+            return PREVIOUS in f
+
+    def checkpoint(
+        self, verify: bool = False, previous: bool = False
+    ) -> tuple[dict[str, Any], dict[str, float]]:
+        """(state for Simulation.from_state, snapshot schedule), migrated to
+        the present format from the file's.
+
+        Parameters
+        ----------
+        verify : bool
+            The arrays must match the checksums stored with them (files
+            written before they were stored have none), else
+            :class:`DamagedCheckpoint`.
+        previous : bool
+            The checkpoint before the last (``checkpoint_previous``) instead
+            of the last; RunFileError if the file keeps none.
+
+        Returns
+        -------
+        state : dict
+            For :meth:`.Simulation.from_state`. Its series is the run's up to
+            the checkpoint (its ``series_rows``; a checkpoint written by 0.4.1
+            or before records none: the whole series, which is the last
+            checkpoint's in an unfinished file).
+        schedule : dict
+            The snapshot schedule: ``next_snapshot_air_mm2`` (mm^2) and
+            ``next_snapshot_step``.
+        """
+        name = PREVIOUS if previous else CHECKPOINT
+        which = "previous" if previous else "last"
+        with _open(self.path) as f:
+            if name not in f:
+                raise RunFileError(
+                    f"{self.path}: no {'previous ' if previous else ''}checkpoint to resume from"
+                )
+            g = f[name]
+            state: dict[str, Any] = {key: g[key][()] for key in g}
             attrs = dict(g.attrs)
-            series = np.stack([f["series"][name][()] for name in S.SERIES], axis=1)
+            rows = _rows_of(f, g, self.path)["series_rows"] if "series_rows" in attrs else None
+            series = np.stack([f["series"][key][:rows] for key in S.SERIES], axis=1)
         if verify and "checksums" in attrs:
-            for name, crc in json.loads(attrs.pop("checksums")).items():
-                if name not in state or _checksum(state[name]) != crc:
-                    raise RunFileError(
-                        f"{self.path}: damaged run file: the last checkpoint's "
-                        f"{name} does not match its checksum"
+            for key, crc in json.loads(attrs.pop("checksums")).items():
+                if key not in state or _checksum(state[key]) != crc:
+                    raise DamagedCheckpoint(
+                        f"{self.path}: damaged run file: the {which} checkpoint's "
+                        f"{key} does not match its checksum",
+                        key,
                     )
         for key in ("mass_initial", "air_initial_mm2", "wall_s"):
             state[key] = attrs[key]
@@ -644,7 +817,9 @@ class RunData:
         return state, schedule
 
     def resume(self):
-        """A Simulation continuing from the checkpoint, and the snapshot schedule."""
+        """A Simulation continuing from the last checkpoint, and the snapshot
+        schedule; :class:`DamagedCheckpoint` if that is damaged (to resume
+        from the previous one, :meth:`RunWriter.roll_back` the file first)."""
         from .simulation import Simulation
 
         state, schedule = self.checkpoint(verify=True)
