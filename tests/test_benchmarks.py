@@ -8,11 +8,12 @@ test is marked slow (``pytest -m slow``).
 
 import importlib.util
 import json
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+import processes
 
 BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
 CASES = ("default", "fine", "experiment", "chain-1k", "chain-5k", "chain-20k")
@@ -29,12 +30,8 @@ NO_BASELINE = _baseline_problem()
 
 
 def _run(script: str, *args: str) -> str:
-    proc = subprocess.run(
-        [sys.executable, str(BENCH / script), *args],
-        cwd=BENCH.parent,
-        capture_output=True,
-        text=True,
-        timeout=900,
+    proc = processes.run(
+        [sys.executable, str(BENCH / script), *args], cwd=BENCH.parent, timeout=900
     )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     return proc.stdout

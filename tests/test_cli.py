@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+import processes
 from frictional_fingers.cli import main
 
 SMALL = ["--width", "30", "--height", "30"]
@@ -416,24 +417,25 @@ def test_sigint_during_run_exits_130_and_resume_finishes_it(tmp_path):
     import time
 
     out = tmp_path / "r"
-    proc = subprocess.Popen(
+    proc = processes.start(
         [fingers_script(), "run", "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
-    deadline = time.time() + 120
-    while not (out / "run.h5").exists() and proc.poll() is None and time.time() < deadline:
-        time.sleep(0.05)
-    time.sleep(1.0)
-    proc.send_signal(signal.SIGINT)
-    _, stderr = proc.communicate(timeout=120)
+    try:
+        deadline = time.time() + 600  # a cold numba cache compiles for minutes
+        while not (out / "run.h5").exists() and proc.poll() is None and time.time() < deadline:
+            time.sleep(0.05)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=120)
+    finally:  # a run still going (the test failed) is killed
+        processes.stop(proc)
     assert proc.returncode == 130, stderr
     assert stderr.strip() == f"fingers: stopped by signal 2; resume with: fingers resume {out}"
     assert not (out / "summary.json").exists()
-    done = subprocess.run(
-        [fingers_script(), "resume", str(out), "-q"], capture_output=True, text=True, timeout=300
-    )
+    done = processes.run([fingers_script(), "resume", str(out), "-q"], timeout=300)
     assert done.returncode == 0, done.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["stop_reason"] == "all_stagnant" and summary["steps"] > 10**5

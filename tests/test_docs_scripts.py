@@ -6,20 +6,19 @@ test.
 """
 
 import re
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+import processes
 
 SCRIPTS = Path(__file__).resolve().parent.parent / "docs" / "scripts"
 NUMBER = r"([-+]?\d+\.\d+)"
 
 
 def _run(script, *args):
-    proc = subprocess.run(
-        [sys.executable, str(SCRIPTS / script), *args], capture_output=True, text=True, timeout=300
-    )
+    proc = processes.run([sys.executable, str(SCRIPTS / script), *args], timeout=300)
     assert proc.returncode == 0, proc.stderr
     return proc.stdout
 

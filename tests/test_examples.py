@@ -1,20 +1,16 @@
 """The example scripts run as a user would run them."""
 
-import subprocess
 import sys
 from pathlib import Path
+
+import processes
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
 def test_quickstart(tmp_path):
     out = tmp_path / "qs"
-    proc = subprocess.run(
-        [sys.executable, str(EXAMPLES / "quickstart.py"), str(out)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    proc = processes.run([sys.executable, str(EXAMPLES / "quickstart.py"), str(out)], timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "Lambda" in proc.stdout
     for name in (
@@ -51,11 +47,8 @@ def test_the_benchmark_runs_the_default_run_with_a_setting():
 
 
 def test_the_benchmark_refuses_a_bad_setting_naming_it():
-    proc = subprocess.run(
-        [sys.executable, str(BENCHMARK), "--set", "numerics.mobile_nodes=4"],
-        capture_output=True,
-        text=True,
-        timeout=120,
+    proc = processes.run(
+        [sys.executable, str(BENCHMARK), "--set", "numerics.mobile_nodes=4"], timeout=120
     )
     assert proc.returncode == 2
     assert "numerics.mobile_nodes = 4" in proc.stderr and "odd" in proc.stderr

@@ -20,6 +20,7 @@ import h5py
 import numpy as np
 import pytest
 
+import processes
 from frictional_fingers import Config, Simulation, runner
 from frictional_fingers.observers import Checkpoints
 from frictional_fingers.storage import RunWriter
@@ -36,13 +37,7 @@ START_S = 600
 
 
 def fingers(*args, preexec_fn=None, timeout=120):
-    return subprocess.run(
-        [*FINGERS, *map(str, args)],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        preexec_fn=preexec_fn,
-    )
+    return processes.run([*FINGERS, *map(str, args)], timeout=timeout, preexec_fn=preexec_fn)
 
 
 def one_line_error(proc):
@@ -50,13 +45,6 @@ def one_line_error(proc):
     assert proc.returncode == 2, (proc.returncode, proc.stderr[-2000:])
     assert len(lines) == 1 and lines[0].startswith("fingers: error: "), proc.stderr[-2000:]
     return lines[0]
-
-
-def _stop(proc):
-    """Kill ``proc`` if it still runs, and reap it (a failing test leaves no run behind)."""
-    if proc.poll() is None:
-        proc.kill()
-    proc.communicate()
 
 
 def _dead_pid():
@@ -75,7 +63,7 @@ def test_a_second_process_on_a_running_directory_is_refused(tmp_path):
     first run checkpoints and removes its lock. (A 200 mm cell, tens of
     seconds of run, so that it is still running when the second comes.)"""
     out = tmp_path / "r"
-    first = subprocess.Popen(
+    first = processes.start(
         [*FINGERS, "run", "--width", "200", "--height", "200", "--quiet", "--out", out, *OFTEN],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -95,7 +83,7 @@ def test_a_second_process_on_a_running_directory_is_refused(tmp_path):
         first.send_signal(signal.SIGTERM)
         _, err = first.communicate(timeout=120)
     finally:
-        _stop(first)
+        processes.stop(first)  # a run still going (the test failed) is killed
     assert first.returncode == 128 + signal.SIGTERM, err
     assert (out / "run.h5").exists() and not (out / ".lock").exists()
     assert not (out / "summary.json").exists()
@@ -164,7 +152,7 @@ def unfinished(tmp_path_factory):
     """An unfinished run file: a 60 mm run stopped by SIGTERM after its first
     checkpoint (exit 128 + 15)."""
     out = tmp_path_factory.mktemp("faults") / "cut"
-    p = subprocess.Popen(
+    p = processes.start(
         [*FINGERS, "run", *SMALL, "--out", out, *OFTEN],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -179,7 +167,7 @@ def unfinished(tmp_path_factory):
         p.send_signal(signal.SIGTERM)
         _, err = p.communicate(timeout=60)
     finally:
-        _stop(p)
+        processes.stop(p)
     assert p.returncode == 128 + signal.SIGTERM, err
     return out
 

@@ -12,6 +12,7 @@ import h5py
 import numpy as np
 import pytest
 
+import processes
 from frictional_fingers import Config, RunFileError, Simulation, __version__, open_run
 from frictional_fingers.kernels.field import FULL
 from frictional_fingers.kernels.state import SERIES
@@ -158,25 +159,36 @@ except Interrupted as stop:
 """
 
 
-def _start(out):
-    proc = subprocess.Popen(
-        [sys.executable, "-c", SCRIPT, str(out)], stdout=subprocess.PIPE, text=True
-    )
-    deadline = time.time() + 120
-    while time.time() < deadline:  # wait until it has checkpointed past the start
-        try:
-            if open_run(out).series["step"][-1] > 2000:
-                return proc
-        except (RunFileError, OSError, KeyError, IndexError):
-            pass
-        time.sleep(0.2)
-    proc.kill()
-    raise AssertionError("the run did not start")
+@pytest.fixture
+def start():
+    """``start(out)``: SCRIPT's 300 mm run into ``out`` in a subprocess, once it
+    has checkpointed past the start; a run still going when the test ends
+    (a failed one) is killed with whatever it started."""
+    procs = []
+
+    def start(out):
+        proc = processes.start(
+            [sys.executable, "-c", SCRIPT, str(out)], stdout=subprocess.PIPE, text=True
+        )
+        procs.append(proc)
+        deadline = time.time() + 600  # a cold numba cache compiles for minutes
+        while time.time() < deadline and proc.poll() is None:
+            try:
+                if open_run(out).series["step"][-1] > 2000:
+                    return proc
+            except (RunFileError, OSError, KeyError, IndexError):
+                pass
+            time.sleep(0.2)
+        raise AssertionError("the run did not start")
+
+    yield start
+    for proc in procs:
+        processes.stop(proc)
 
 
-def test_sigint_leaves_resumable_file_equal_to_uninterrupted(tmp_path):
+def test_sigint_leaves_resumable_file_equal_to_uninterrupted(tmp_path, start):
     out = tmp_path / "r"
-    proc = _start(out)
+    proc = start(out)
     proc.send_signal(signal.SIGINT)
     stdout, _ = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted 2" in stdout
@@ -197,11 +209,11 @@ def test_sigint_leaves_resumable_file_equal_to_uninterrupted(tmp_path):
         assert np.array_equal(a.series[key], b.series[key], equal_nan=True), key
 
 
-def test_sigterm_checkpoints_and_resumes(tmp_path, capsys):
+def test_sigterm_checkpoints_and_resumes(tmp_path, capsys, start):
     from frictional_fingers.cli import main
 
     out = tmp_path / "r"
-    proc = _start(out)
+    proc = start(out)
     proc.send_signal(signal.SIGTERM)
     stdout, _ = proc.communicate(timeout=60)
     assert proc.returncode == 143 and "interrupted 15" in stdout
@@ -210,9 +222,9 @@ def test_sigterm_checkpoints_and_resumes(tmp_path, capsys):
     assert open_run(out).finished
 
 
-def test_sigkill_loses_only_work_since_checkpoint(tmp_path):
+def test_sigkill_loses_only_work_since_checkpoint(tmp_path, start):
     out = tmp_path / "r"
-    proc = _start(out)
+    proc = start(out)
     time.sleep(0.5)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)

@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 
+import processes
 from frictional_fingers import Config, simulate
 from frictional_fingers.analysis import calibrate, lambda_by_phi
 from frictional_fingers.sweep import expand, read_results, run_seed, run_sweep
@@ -97,11 +98,15 @@ def _wait_for(path, timeout=60):
 
 @pytest.fixture
 def cluster(tmp_path):
-    """A `dask scheduler` and two `dask worker` processes on loopback."""
+    """A `dask scheduler` and two `dask worker` processes on loopback, each
+    leading a process group of its own (a worker's nanny and worker process
+    share it, so that a test can kill the two together); at teardown, and if
+    the cluster fails to come up, each group is asked to end and then killed."""
     dask = os.path.join(os.path.dirname(sys.executable), "dask")
     sched_file = tmp_path / "scheduler.json"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
     procs = [
-        subprocess.Popen(
+        processes.start(
             [
                 dask,
                 "scheduler",
@@ -113,45 +118,37 @@ def cluster(tmp_path):
                 "--scheduler-file",
                 str(sched_file),
             ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
+            **quiet,
         )
     ]
-    address = _wait_for(sched_file)["address"]
-    workers = [
-        subprocess.Popen(
-            [
-                dask,
-                "worker",
-                address,
-                "--nthreads",
-                "1",
-                "--nworkers",
-                "1",
-                "--no-dashboard",
-                "--host",
-                "127.0.0.1",
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-        )
-        for _ in range(2)
-    ]
-    procs += workers
-    from dask.distributed import Client
+    try:
+        address = _wait_for(sched_file)["address"]
+        workers = [
+            processes.start(
+                [
+                    dask,
+                    "worker",
+                    address,
+                    "--nthreads",
+                    "1",
+                    "--nworkers",
+                    "1",
+                    "--no-dashboard",
+                    "--host",
+                    "127.0.0.1",
+                ],
+                **quiet,
+            )
+            for _ in range(2)
+        ]
+        procs += workers
+        from dask.distributed import Client
 
-    with Client(address, timeout="30s") as c:
-        c.wait_for_workers(2, timeout=60)
-    yield address, workers
-    for p in procs:
-        if p.poll() is None:
-            p.terminate()
-    for p in procs:
-        try:
-            p.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            p.kill()
+        with Client(address, timeout="30s") as c:
+            c.wait_for_workers(2, timeout=60)
+        yield address, workers
+    finally:
+        processes.stop(*procs, grace_s=20)
 
 
 def test_sweep_through_scheduler_cli(cluster, tmp_path, capsys):
