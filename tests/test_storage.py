@@ -335,6 +335,56 @@ def test_run_file_does_not_grow_with_checkpoints(tmp_path):
     assert sizes[-1] - sizes[1] < 200_000  # only the series rows grow
 
 
+def test_a_0_4_1_run_file_resumes_and_keeps_a_previous_checkpoint_from_its_second_write(
+    tmp_path,
+):
+    """A run file as 0.4.1 wrote it (format 2, one checkpoint recording no
+    table rows) resumes as before, to the undisturbed run's summary; resumed,
+    its first write rewrites that checkpoint in place (nothing to go back to:
+    its rows are not known), the second keeps the first as the previous one."""
+    from frictional_fingers.storage import TABLE_ROWS, RunWriter
+
+    config = small()
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "config.toml").write_text(config.to_toml())
+    sim = Simulation(config)
+    writer = RunWriter(old / "run.h5")
+    writer.create(sim, True, {})
+    sim.step(1500)
+    writer.write(sim, [writer.snapshot(sim)], {})
+    with h5py.File(old / "run.h5", "a") as f:
+        del f["checkpoint_previous"]
+        for key in TABLE_ROWS:
+            del f["checkpoint"].attrs[key]
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for name in ("config.toml", "run.h5"):
+        (copy / name).write_bytes((old / name).read_bytes())
+
+    data = open_run(old)
+    sim, _ = data.resume()
+    assert sim.steps == 1500
+    writer = RunWriter(old / "run.h5")
+    steps = []
+    for _ in range(2):
+        sim.step(500)
+        writer.write(sim, [], {})
+        steps.append(sim.steps)
+        with h5py.File(old / "run.h5", "r") as f:
+            assert f["checkpoint"].attrs["step"] == sim.steps
+            assert f["checkpoint"].attrs["series_rows"] == f["series/step"].shape[0]
+            kept = f["checkpoint_previous"].attrs["step"] if "checkpoint_previous" in f else None
+        assert kept == (None if len(steps) == 1 else steps[0])
+
+    timing = ("wall_s", "steps_per_s")
+    resumed = resume_directory(copy)
+    whole = run_to_directory(config, tmp_path / "whole")
+    assert {k: v for k, v in resumed.items() if k not in timing} == {
+        k: v for k, v in whole.items() if k not in timing
+    }
+
+
 def test_snapshot_field_round_trip(tmp_path):
     """A snapshot's concentration is stored as a float32 change from the
     reference field: it reads back to within float32 rounding (1e-6), but in
