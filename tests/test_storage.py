@@ -12,6 +12,7 @@ import h5py
 import numpy as np
 import pytest
 
+import processes
 from frictional_fingers import Config, RunFileError, Simulation, __version__, open_run
 from frictional_fingers.kernels.field import FULL
 from frictional_fingers.kernels.state import SERIES
@@ -158,25 +159,36 @@ except Interrupted as stop:
 """
 
 
-def _start(out):
-    proc = subprocess.Popen(
-        [sys.executable, "-c", SCRIPT, str(out)], stdout=subprocess.PIPE, text=True
-    )
-    deadline = time.time() + 120
-    while time.time() < deadline:  # wait until it has checkpointed past the start
-        try:
-            if open_run(out).series["step"][-1] > 2000:
-                return proc
-        except (RunFileError, OSError, KeyError, IndexError):
-            pass
-        time.sleep(0.2)
-    proc.kill()
-    raise AssertionError("the run did not start")
+@pytest.fixture
+def start():
+    """``start(out)``: SCRIPT's 300 mm run into ``out`` in a subprocess, once it
+    has checkpointed past the start; a run still going when the test ends
+    (a failed one) is killed with whatever it started."""
+    procs = []
+
+    def start(out):
+        proc = processes.start(
+            [sys.executable, "-c", SCRIPT, str(out)], stdout=subprocess.PIPE, text=True
+        )
+        procs.append(proc)
+        deadline = time.time() + 600  # a cold numba cache compiles for minutes
+        while time.time() < deadline and proc.poll() is None:
+            try:
+                if open_run(out).series["step"][-1] > 2000:
+                    return proc
+            except (RunFileError, OSError, KeyError, IndexError):
+                pass
+            time.sleep(0.2)
+        raise AssertionError("the run did not start")
+
+    yield start
+    for proc in procs:
+        processes.stop(proc)
 
 
-def test_sigint_leaves_resumable_file_equal_to_uninterrupted(tmp_path):
+def test_sigint_leaves_resumable_file_equal_to_uninterrupted(tmp_path, start):
     out = tmp_path / "r"
-    proc = _start(out)
+    proc = start(out)
     proc.send_signal(signal.SIGINT)
     stdout, _ = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted 2" in stdout
@@ -197,11 +209,11 @@ def test_sigint_leaves_resumable_file_equal_to_uninterrupted(tmp_path):
         assert np.array_equal(a.series[key], b.series[key], equal_nan=True), key
 
 
-def test_sigterm_checkpoints_and_resumes(tmp_path, capsys):
+def test_sigterm_checkpoints_and_resumes(tmp_path, capsys, start):
     from frictional_fingers.cli import main
 
     out = tmp_path / "r"
-    proc = _start(out)
+    proc = start(out)
     proc.send_signal(signal.SIGTERM)
     stdout, _ = proc.communicate(timeout=60)
     assert proc.returncode == 143 and "interrupted 15" in stdout
@@ -210,9 +222,9 @@ def test_sigterm_checkpoints_and_resumes(tmp_path, capsys):
     assert open_run(out).finished
 
 
-def test_sigkill_loses_only_work_since_checkpoint(tmp_path):
+def test_sigkill_loses_only_work_since_checkpoint(tmp_path, start):
     out = tmp_path / "r"
-    proc = _start(out)
+    proc = start(out)
     time.sleep(0.5)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
@@ -321,6 +333,56 @@ def test_run_file_does_not_grow_with_checkpoints(tmp_path):
         writer.write(sim, [], {})
         sizes.append(os.path.getsize(tmp_path / "run.h5"))
     assert sizes[-1] - sizes[1] < 200_000  # only the series rows grow
+
+
+def test_a_0_4_1_run_file_resumes_and_keeps_a_previous_checkpoint_from_its_second_write(
+    tmp_path,
+):
+    """A run file as 0.4.1 wrote it (format 2, one checkpoint recording no
+    table rows) resumes as before, to the undisturbed run's summary; resumed,
+    its first write rewrites that checkpoint in place (nothing to go back to:
+    its rows are not known), the second keeps the first as the previous one."""
+    from frictional_fingers.storage import TABLE_ROWS, RunWriter
+
+    config = small()
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "config.toml").write_text(config.to_toml())
+    sim = Simulation(config)
+    writer = RunWriter(old / "run.h5")
+    writer.create(sim, True, {})
+    sim.step(1500)
+    writer.write(sim, [writer.snapshot(sim)], {})
+    with h5py.File(old / "run.h5", "a") as f:
+        del f["checkpoint_previous"]
+        for key in TABLE_ROWS:
+            del f["checkpoint"].attrs[key]
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for name in ("config.toml", "run.h5"):
+        (copy / name).write_bytes((old / name).read_bytes())
+
+    data = open_run(old)
+    sim, _ = data.resume()
+    assert sim.steps == 1500
+    writer = RunWriter(old / "run.h5")
+    steps = []
+    for _ in range(2):
+        sim.step(500)
+        writer.write(sim, [], {})
+        steps.append(sim.steps)
+        with h5py.File(old / "run.h5", "r") as f:
+            assert f["checkpoint"].attrs["step"] == sim.steps
+            assert f["checkpoint"].attrs["series_rows"] == f["series/step"].shape[0]
+            kept = f["checkpoint_previous"].attrs["step"] if "checkpoint_previous" in f else None
+        assert kept == (None if len(steps) == 1 else steps[0])
+
+    timing = ("wall_s", "steps_per_s")
+    resumed = resume_directory(copy)
+    whole = run_to_directory(config, tmp_path / "whole")
+    assert {k: v for k, v in resumed.items() if k not in timing} == {
+        k: v for k, v in whole.items() if k not in timing
+    }
 
 
 def test_snapshot_field_round_trip(tmp_path):
