@@ -224,6 +224,53 @@ def table(results: dict) -> str:
     return "\n".join(lines)
 
 
+README = Path(__file__).resolve().parents[1] / "README.md"
+README_MARKERS = ("<!-- benchmarks:start -->", "<!-- benchmarks:end -->")
+
+
+def readme_table(results: dict) -> str:
+    """The README's speed table: each case's ratio current / 0.4.0 by CPU time
+    and by wall time (medians, min-max), and the run that measured them."""
+    lines = [
+        "| case | steps | runs | current / 0.4.0, by CPU time | by wall time |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for name, res in results["cases"].items():
+        c, r = res["ratio_cpu"], res["ratio"]
+        same = "" if res["same_steps"] and res["same_run"] else " (RUNS DIFFER)"
+        lines.append(
+            f"| {name} | {res['current']['steps']:,} | {res['current']['n']} | "
+            f"{c['median']:.2f} ({c['min']:.2f}-{c['max']:.2f}){same} | "
+            f"{r['median']:.2f} ({r['min']:.2f}-{r['max']:.2f}) |"
+        )
+    m = results["machine"]
+    same = all(r["same_steps"] and r["same_run"] for r in results["cases"].values())
+    lines += [
+        "",
+        f"*`python {results['command']}` at {results['git']} on {m['cpus']} cores "
+        f"({m.get('cpu', '?')}), load {results['load_start'][0]:.1f} at the start; "
+        "medians (min-max) of the run-by-run ratios; "
+        + (
+            "every run the same as 0.4.0's to the last bit"
+            if same
+            else "the rows marked RUNS DIFFER did not run as 0.4.0 did"
+        )
+        + ". Written by `python benchmarks/run_benchmarks.py --write-readme`.*",
+    ]
+    return "\n".join(lines)
+
+
+def write_readme(results: dict, readme: Path = README) -> None:
+    """Replace the table between README_MARKERS in ``readme``."""
+    text = readme.read_text()
+    start, end = README_MARKERS
+    if start not in text or end not in text:
+        raise SystemExit(f"{readme}: no {start} ... {end} markers")
+    head, rest = text.split(start, 1)
+    _, tail = rest.split(end, 1)
+    readme.write_text(f"{head}{start}\n{readme_table(results)}\n{end}{tail}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
@@ -258,7 +305,22 @@ def main(argv=None) -> int:
         dest="sets",
         help="a config setting for the default case (repeatable)",
     )
+    ap.add_argument(
+        "--write-readme",
+        nargs="?",
+        const=str(RESULTS),
+        metavar="JSON",
+        help="only write the README's speed table from a full run's results "
+        "(default benchmarks/results.json), then exit",
+    )
     args = ap.parse_args(argv)
+    if args.write_readme:
+        results = json.loads(Path(args.write_readme).read_text())
+        if results.get("quick") or not results.get("baseline_commit"):
+            ap.error(f"{args.write_readme}: not a full run against 0.4.0")
+        write_readme(results)
+        print(f"wrote the speed table of {README}")
+        return 0
 
     from frictional_fingers import Config, ConfigError
     from frictional_fingers.config import parse_assignments

@@ -118,3 +118,22 @@ def test_every_page_in_the_docs_nav_exists_or_is_generated():
     assert "configuration.md" in nav and "model.md" in nav
     for page in nav:
         assert page in generated or (ROOT / "docs" / page).is_file(), page
+
+
+def test_the_readme_speed_table_is_the_benchmark_script_s():
+    """The README's ratios against 0.4.0 are written by run_benchmarks.py
+    --write-readme: a row for every case of the full run, with its ratio."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "run_benchmarks", ROOT / "benchmarks" / "run_benchmarks.py"
+    )
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    text = (ROOT / "README.md").read_text()
+    start, end = bench.README_MARKERS
+    block = text.split(start, 1)[1].split(end, 1)[0]
+    names = [c["name"] for c in bench.cases()]
+    rows = [line for line in block.splitlines() if line.startswith("| ") and "---" not in line]
+    assert [row.split("|")[1].strip() for row in rows[1:]] == names
+    assert "--write-readme" in block
