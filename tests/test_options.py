@@ -205,3 +205,24 @@ def test_wedge_front_limits_the_deposit_depth(k):
     depth = {d: _deepest_compact_cell(d, run_seed(0, k)) for d in ("link", "wedge", "wedge_front")}
     assert depth["wedge_front"] < depth["wedge"] - 0.08, depth
     assert depth["link"] < depth["wedge_front"] - 0.08, depth
+
+
+def test_the_per_evaluation_pick_keeps_its_held_nodes_as_the_chain_grows():
+    """The per-evaluation pick parks the nodes it takes off the queue in
+    ``State.held``, one slot a node (no allocation on the step's path): the
+    array must follow the chain's capacity when the chain grows (a run grows
+    it when the free nodes run short; forced here, a small run never needs
+    it), and the run must go on as the same state rebuilt afresh does."""
+    config = Config.build(phi=0.3, **SMALL, **{"numerics.thickness_noise_mode": "per_evaluation"})
+    sim = Simulation(config)
+    sim.step(500)
+    capacity = sim.kernel_state.node_float.shape[0]
+    sim._grow()
+    st = sim.kernel_state
+    assert st.node_float.shape[0] == 2 * capacity
+    assert st.held.shape == (2 * capacity,)
+    again = Simulation.from_state(config, sim.state())  # fresh scratch, held included
+    sim.step(3000)
+    again.step(3000)
+    assert again.steps == sim.steps == 3500
+    np.testing.assert_array_equal(again.chain_xy, sim.chain_xy)
