@@ -3,6 +3,10 @@
     .venv/bin/python benchmarks/baseline.py                  # the default run, 3 x each
     .venv/bin/python benchmarks/baseline.py --case chain-5k --repeats 5
     .venv/bin/python benchmarks/baseline.py --list
+    .venv/bin/python benchmarks/baseline.py --against HEAD   # the uncommitted change's cost
+
+``--against REV`` puts any commit in 0.4.0's place (extracted into
+``benchmarks/.baseline-<commit>/``): the quick check of one change.
 
 The baseline is ``git archive fb6eac1 src`` (version 0.4.0) extracted into
 ``benchmarks/.baseline-0.4.0/`` (git-ignored; extracted again if the stamp
@@ -92,26 +96,37 @@ def baseline_problem() -> str | None:
 
 def ensure_baseline() -> Path:
     """Extract ``git archive fb6eac1 src`` into CACHE once; returns its src dir."""
-    src = CACHE / "src"
-    stamp = CACHE / "STAMP"
-    if (
-        stamp.is_file()
-        and stamp.read_text().strip().startswith(BASELINE_COMMIT)
-        and (src / "frictional_fingers" / "__init__.py").is_file()
-    ):
-        return src
     problem = baseline_problem()
     if problem:
         raise RuntimeError(problem)
-    out = _git("archive", "--format=tar", BASELINE_COMMIT, "src", binary=True)
+    return extract(BASELINE_COMMIT, CACHE)
+
+
+def extract(rev: str, cache: Path | None = None) -> Path:
+    """``git archive REV src`` extracted once into ``cache`` (default
+    benchmarks/.baseline-<commit>, so that its numba cache lives beside it);
+    returns its src dir."""
+    out = _git("rev-parse", "--verify", f"{rev}^{{commit}}")
     if out.returncode != 0:
-        raise RuntimeError(f"git archive {BASELINE_COMMIT} failed: {out.stderr!r}")
-    if CACHE.exists():
-        shutil.rmtree(CACHE)
-    CACHE.mkdir(parents=True)
+        raise RuntimeError(f"no commit {rev!r} in this repository")
+    full = out.stdout.strip()
+    cache = cache or ROOT / "benchmarks" / f".baseline-{full[:12]}"
+    src = cache / "src"
+    stamp = cache / "STAMP"
+    if (
+        stamp.is_file()
+        and stamp.read_text().strip() == full
+        and (src / "frictional_fingers" / "__init__.py").is_file()
+    ):
+        return src
+    out = _git("archive", "--format=tar", full, "src", binary=True)
+    if out.returncode != 0:
+        raise RuntimeError(f"git archive {rev} failed: {out.stderr!r}")
+    if cache.exists():
+        shutil.rmtree(cache)
+    cache.mkdir(parents=True)
     with tarfile.open(fileobj=BytesIO(out.stdout)) as tar:
-        tar.extractall(CACHE, filter="data")
-    full = _git("rev-parse", BASELINE_COMMIT).stdout.strip()
+        tar.extractall(cache, filter="data")
     stamp.write_text(f"{full}\n")
     return src
 
@@ -269,10 +284,13 @@ class Worker:
             self.proc.wait()
 
 
-def start_workers(with_baseline: bool = True) -> dict[str, Worker]:
-    """{'0.4.0': worker, 'current': worker} (only 'current' without the baseline)."""
+def start_workers(with_baseline: bool = True, against: str | None = None) -> dict[str, Worker]:
+    """{'0.4.0': worker, 'current': worker} (only 'current' without the
+    baseline); with ``against``, that commit's worker in place of 0.4.0's."""
     workers = {}
-    if with_baseline:
+    if against:
+        workers[against] = Worker(against, extract(against))
+    elif with_baseline:
         workers[BASELINE_VERSION] = Worker(BASELINE_VERSION, ensure_baseline())
     workers["current"] = Worker("current", CURRENT_SRC)
     return workers
@@ -350,8 +368,9 @@ def compare(workers: dict[str, Worker], case: dict, repeats: int, log=print) -> 
         out[label]["steps"] = recs[0]["steps"]
         if len({x["steps"] for x in recs}) != 1:
             out[label]["steps_differ"] = sorted({x["steps"] for x in recs})
-    if BASELINE_VERSION in runs:
-        old, new = runs[BASELINE_VERSION], runs["current"]
+    others = [label for label in runs if label != "current"]
+    if others:  # 0.4.0, or the commit compared against
+        old, new = runs[others[0]], runs["current"]
         out["ratio"] = spread([b["steps_per_s"] / a["steps_per_s"] for a, b in zip(old, new)])
         out["ratio_cpu"] = spread(
             [b["steps_per_cpu_s"] / a["steps_per_cpu_s"] for a, b in zip(old, new)]
@@ -371,6 +390,11 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="the case's quick version")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--list", action="store_true", help="list the cases")
+    ap.add_argument(
+        "--against",
+        metavar="REV",
+        help="compare with this commit instead of 0.4.0 (HEAD: the uncommitted change's cost)",
+    )
     args = ap.parse_args(argv)
     if args.worker:
         return worker()
@@ -382,11 +406,12 @@ def main(argv=None) -> int:
         for name, c in table.items():
             print(f"{name:<12} {c['build']}")
         return 0
-    problem = baseline_problem()
+    problem = None if args.against else baseline_problem()
     if problem:
         print(f"no baseline: {problem}", file=sys.stderr)
         return 2
-    workers = start_workers()
+    workers = start_workers(against=args.against)
+    old = args.against or BASELINE_VERSION
     try:
         for label, w in workers.items():
             print(
@@ -399,7 +424,7 @@ def main(argv=None) -> int:
             w.close()
     r, c = res["ratio"], res["ratio_cpu"]
     print(
-        f"{args.case}: 0.4.0 {res[BASELINE_VERSION]['median']:.0f}, current "
+        f"{args.case}: {old} {res[old]['median']:.0f}, current "
         f"{res['current']['median']:.0f} steps/s; ratio {r['median']:.3f} "
         f"({r['min']:.3f}-{r['max']:.3f}), by CPU time {c['median']:.3f} "
         f"({c['min']:.3f}-{c['max']:.3f}), {r['n']} runs; same runs: {res['same_run']}"
