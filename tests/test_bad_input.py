@@ -12,6 +12,7 @@ from pathlib import Path
 import h5py
 import pytest
 
+from commands import cli_commands
 from frictional_fingers.cli import main
 from frictional_fingers.config import INT64_MAX
 
@@ -733,22 +734,7 @@ def _check(code, err, out, words, tmp, before, good, good_before):
 def test_the_corpus_is_large_and_covers_every_command():
     assert len(CASES) >= 60 and len({c[0] for c in CASES}) == len(CASES)
     commands = {c[1][0] if c[1][0] != "figure" else " ".join(c[1][:2]) for c in CASES}
-    assert commands >= {
-        "run",
-        "resume",
-        "plot",
-        "movie",
-        "sweep",
-        "table",
-        "figure fig11",
-        "figure fig9",
-        "figure tilt",
-        "reproduce",
-        "calibrate",
-        "theory",
-        "config",
-        "measure",
-    }
+    assert commands >= cli_commands()  # and an unknown command
 
 
 @pytest.mark.parametrize(("name", "args", "words", "setup"), CASES, ids=[c[0] for c in CASES])

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from click.testing import CliRunner
 
+from commands import cli_commands
 from frictional_fingers.cli import cli
 from frictional_fingers.config import Config, describe_keys, to_commented_toml
 
@@ -77,20 +78,7 @@ def test_the_configuration_reference_lists_every_key_fingers_config_prints():
 
 def test_the_cli_reference_has_every_command():
     text = _reference_module().cli_markdown()
-    for command in (
-        "run",
-        "resume",
-        "plot",
-        "movie",
-        "sweep",
-        "table",
-        "figure fig9",
-        "figure fig11",
-        "reproduce",
-        "calibrate",
-        "theory",
-        "config",
-    ):
+    for command in sorted(cli_commands()):
         assert f"### `fingers {command}`" in text, command
     assert "--comments" in text
 
