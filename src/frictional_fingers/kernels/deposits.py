@@ -296,7 +296,9 @@ def take_swept_beads(st, cells, dareas, count, wx, wy, first, n_new, masses):
             best = 0
             bestd = np.inf
             for j in range(n_new):
-                d = (wx[first + j] - cx) ** 2 + (wy[first + j] - cy) ** 2
+                dx = wx[first + j] - cx
+                dy = wy[first + j] - cy
+                d = dx * dx + dy * dy  # products, not **: see spline.chord
                 if d < bestd:
                     bestd = d
                     best = j

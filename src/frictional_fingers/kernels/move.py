@@ -35,7 +35,7 @@ from .field import rasterize_loop, rasterize_triangle
 from .jit import kernel
 from .links import evaluate_node, pick, stagnate, update_geometry, walk
 from .rng import uniform
-from .spline import evaluate, solve_second_derivatives
+from .spline import chord, evaluate, solve_second_derivatives
 from .state import (
     A_AREA,
     A_FIRST_WALL_AREA,
@@ -125,7 +125,7 @@ def _target_spline(st, sid, sx, sy):
     to_centre = 0.0
     total = 0.0
     for r in range(half - h - 1, half + h + 1):
-        c = np.sqrt((sx[r + 1] - sx[r]) ** 2 + (sy[r + 1] - sy[r]) ** 2)
+        c = chord(sx[r], sy[r], sx[r + 1], sy[r + 1])
         total += c
         if r < half:
             to_centre += c
@@ -137,10 +137,10 @@ def _target_spline(st, sid, sx, sy):
     my = ws[W_TARGET + 4]
     last = 2 * half
     t[0] = 0.0
-    t[1] = np.sqrt((sx[1] - sx[0]) ** 2 + (sy[1] - sy[0]) ** 2)
+    t[1] = chord(sx[0], sy[0], sx[1], sy[1])
     t[2] = t[1] + stretch * to_centre
     t[3] = t[1] + stretch * total
-    t[4] = t[3] + np.sqrt((sx[last] - sx[last - 1]) ** 2 + (sy[last] - sy[last - 1]) ** 2)
+    t[4] = t[3] + chord(sx[last - 1], sy[last - 1], sx[last], sy[last])
     px[0], py[0] = sx[0], sy[0]
     px[1], py[1] = sx[1], sy[1]
     px[2] = sx[half] + prm[P_MOVE] * nf[centre, NX]
@@ -453,10 +453,10 @@ def step(st):
     after = sid[hi] if shared_end else -1
     old_length = 0.0
     for r in range(no - 1):
-        old_length += np.sqrt((ox[r + 1] - ox[r]) ** 2 + (oy[r + 1] - oy[r]) ** 2)
+        old_length += chord(ox[r], oy[r], ox[r + 1], oy[r + 1])
     new_length = 0.0
     for r in range(nw - 1):
-        new_length += np.sqrt((wx[r + 1] - wx[r]) ** 2 + (wy[r + 1] - wy[r]) ** 2)
+        new_length += chord(wx[r], wy[r], wx[r + 1], wy[r + 1])
     # beads swept by the air
     cells = wi[WI_CELLS]
     dareas = ws[W_DAREA]

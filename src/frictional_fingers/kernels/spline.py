@@ -99,6 +99,16 @@ def evaluate(t, v, m, j, s):
     return val, d1, d2
 
 
+@njit(cache=True, inline="always")
+def chord(x0, y0, x1, y1):
+    """Distance (mm) from (x0, y0) to (x1, y1), its squares as products: numpy's
+    scalar ``**`` goes through ``pow``, which can round the last bit otherwise
+    than numba's product, and the pure-Python path must compute what numba does."""
+    dx = x1 - x0
+    dy = y1 - y0
+    return np.sqrt(dx * dx + dy * dy)
+
+
 @kernel
 def chord_parameters(x, y, n, t):
     """Chord-length parameters t[:n] of the points (x, y), t[0] = 0."""
