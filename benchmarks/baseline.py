@@ -166,8 +166,11 @@ class _Case:
     def __init__(self, case: dict):
         from frictional_fingers import Config, Simulation
 
-        cfg = Config.build(**case["build"])
-        warm = Config.build(**{**case["build"], "limits.max_steps": case.get("warm", 300)})
+        build = dict(case["build"])
+        if "defaults" not in Config.model_fields:  # a version before 0.5: its own defaults
+            build.pop("defaults", None)
+        cfg = Config.build(**build)
+        warm = Config.build(**{**build, "limits.max_steps": case.get("warm", 300)})
         Simulation(warm).run()
         t0 = time.perf_counter()
         self.sim = Simulation(cfg)

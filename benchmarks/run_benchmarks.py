@@ -18,11 +18,14 @@ printed: it is blind to the time a loaded machine gives to others. Numba
 compilation is excluded (each worker warms up first) and only the time in
 ``Simulation.step`` counts (see ``baseline.py``). The cases:
 
-* ``default``: ``Config.build()`` (phi 0.3, 100 x 100 mm) run to its end
-  (110,118 steps); its steps/s over the first and the last 20 % of its steps
-  give the cost of a step late in a run against early;
-* ``fine``: ``--preset fine`` on 100 mm, capped at 150,000 steps (its whole
-  run, 417,372 steps, takes ~25-50 s a time here);
+Every case runs 0.4's defaults (``defaults = "0.4"``; the 0.4.0 side has no
+such key and drops it), so that both versions take the same run:
+
+* ``default``: ``Config.build(defaults="0.4")`` (phi 0.3, 100 x 100 mm) run to
+  its end (110,118 steps); its steps/s over the first and the last 20 % of its
+  steps give the cost of a step late in a run against early;
+* ``fine``: 0.4's ``--preset fine`` (``FINE_04``) on 100 mm, capped at 150,000
+  steps (its whole run, 417,372 steps, takes ~25-50 s a time here);
 * ``experiment``: ``Config.build(preset="experiment", phi=0.2)`` (nozzle,
   200 x 300 mm), capped at 150,000 steps;
 * ``chain-1k``, ``chain-5k``, ``chain-20k``: the line geometry on a cell
@@ -53,12 +56,22 @@ import baseline
 ROOT = baseline.ROOT
 RESULTS = ROOT / "benchmarks" / "results.json"
 NODE_SPACING_MM = 0.4  # the default numerics.node_spacing_mm
+# the cases run 0.4's defaults in both versions: the same runs, bit for bit
+SAME_RUNS = {"defaults": "0.4"}
+# 0.4's fine preset (0.5's is the node spacing alone)
+FINE_04 = {
+    "numerics.node_spacing_mm": 0.2,
+    "noise.correlation_mm": 50 * 2.0 / 3.0 * 0.4,
+    "numerics.stretch_start_mm": 1.2,
+    "numerics.mobile_nodes": 7,
+}
 FULL_REPEATS = {"default": 5}  # other cases: --repeats (3)
 
 
 def chain_build(nodes: int, noise: float = 0.05) -> dict:
     """Config.build keys of a line of ~``nodes`` nodes: width nodes x 0.4 mm."""
     return {
+        **SAME_RUNS,
         "domain.geometry": "line",
         "domain.width_mm": nodes * NODE_SPACING_MM,
         "domain.height_mm": 30.0,
@@ -75,9 +88,12 @@ def cases(quick: bool = False, default_build: dict | None = None) -> list[dict]:
     ``chunk`` of steps the two versions take in turns."""
     cap = {"limits.max_steps": 2000 if quick else 150_000}
     out = [
-        {"name": "default", "build": {**(default_build or {}), **(cap if quick else {})}},
-        {"name": "fine", "build": {"preset": "fine", **cap}},
-        {"name": "experiment", "build": {"preset": "experiment", "phi": 0.2, **cap}},
+        {
+            "name": "default",
+            "build": {**SAME_RUNS, **(default_build or {}), **(cap if quick else {})},
+        },
+        {"name": "fine", "build": {**SAME_RUNS, **FINE_04, **cap}},
+        {"name": "experiment", "build": {**SAME_RUNS, "preset": "experiment", "phi": 0.2, **cap}},
     ]
     for c in out:
         c.update(mode="run", steps=None, chunk=500 if quick else 2500)

@@ -19,7 +19,12 @@ def test_defaults_are_the_papers():
     assert num.stretch_length == "move"
     assert c.model.a_mm2 == 3.61 == theory.PAPER_A_MM2
     assert c.model.yield_law == "linear" and c.model.gradient == 0.0
-    assert c.noise.amplitude == 0.05 and c.noise.correlation_cells == 50
+    assert c.defaults == "0.5"
+    # the physical lengths of the scheme in mm (docs/model.md, "Lengths"): the bead
+    # noise's correlation, 50 cells of the paper's grid, and the stretched front's start
+    assert c.noise.amplitude == 0.05 and c.noise.correlation_cells is None
+    assert c.noise.correlation_mm == pytest.approx(50 * 2.0 / 3.0 * 0.4, rel=1e-15)
+    assert c.noise_cells == 50 and num.stretch_start_mm == 1.6
     assert c.noise.mode == "absolute"
     assert c.flow.gap_mm == 0.5
     assert c.domain.width_mm == c.domain.height_mm == 100.0
@@ -97,7 +102,7 @@ def test_from_toml_with_overrides_and_partial_file():
 def test_dotted_overrides():
     c = Config.build(**{"noise.amplitude": 0.02})
     assert c.noise.amplitude == 0.02
-    assert c.noise.correlation_cells == 50 and c.phi == 0.3
+    assert c.noise_cells == 50 and c.phi == 0.3
     # nested data and dotted keys in data merge; overrides win
     c = Config.build(
         {"noise": {"amplitude": 0.03}, "domain.width_mm": 40},
@@ -174,15 +179,53 @@ def test_mobile_nodes_default_odd_and_as_written():
     assert Config.from_written(c.to_toml()) == c
 
 
+def test_a_file_without_defaults_keeps_04s_results():
+    """A config file written before the key ``defaults`` existed (0.4's
+    ``fingers config``: correlation_cells, no correlation_mm, no
+    stretch_start_mm) is read with 0.4's defaults, by ``--config`` and by a run
+    file alike; a file that names a version gets that version's."""
+    v04 = Config.build(defaults="0.4")
+    assert (v04.noise.correlation_cells, v04.noise.correlation_mm) == (50, None)
+    assert v04.numerics.stretch_start_mm == 0.0 and v04.noise_cells == 50
+    text = v04.to_toml().replace('defaults = "0.4"\n', "")
+    assert "defaults" not in text and "correlation_mm" not in text
+    assert Config.from_toml(text) == Config.from_written(text) == v04
+    assert Config.from_toml(v04.to_toml()) == v04  # defaults = "0.4" written out
+    assert Config.from_toml("phi = 0.2\n") == Config.build(defaults="0.4", phi=0.2)
+    assert Config.from_toml('defaults = "0.5"\nphi = 0.2\n') == Config.build(phi=0.2)
+    # --set defaults=0.4 reads as a number
+    assert Config.build(**parse_assignments(["defaults=0.4"])) == v04
+    # 0.4 kept both noise keys, correlation_mm (if set) winning
+    both = Config.build(defaults="0.4", **{"noise.correlation_mm": 10.0})
+    assert (both.noise.correlation_cells, both.noise_cells) == (50, 38)
+
+
+def test_the_bead_noise_width_is_given_by_one_key():
+    """correlation_cells and correlation_mm are two ways to give one width: one
+    of them set, the other unset; both at once is refused (but in 0.4 files)."""
+    cells = Config.build(**{"noise.correlation_cells": 30})
+    assert (cells.noise.correlation_mm, cells.noise_cells) == (None, 30)
+    assert Config.from_toml(cells.to_toml()) == cells
+    mm = Config.build(**{"noise.correlation_mm": 8.0})
+    assert (mm.noise.correlation_cells, mm.noise_cells) == (None, 30)
+    with pytest.raises(ConfigError, match="noise.correlation_cells = 30 and noise.correlation_mm"):
+        Config.build(**{"noise.correlation_cells": 30, "noise.correlation_mm": 8.0})
+    with pytest.raises(ConfigError, match="set one of them"):
+        Config.build().replace(**{"noise.correlation_cells": 30})
+    with pytest.raises(ConfigError, match="defaults = '0.3'"):
+        Config.build(defaults="0.3")
+
+
 def test_presets_sit_between_the_file_and_the_overrides():
     from frictional_fingers.config import PRESETS
 
     fine = Config.build(preset="fine")
-    assert fine.numerics.node_spacing_mm == PRESETS["fine"]["numerics.node_spacing_mm"] == 0.2
-    # the fine preset keeps the default's bead-noise field (50 cells of 0.267 mm), also
-    # when the spacing is halved again
+    assert PRESETS["fine"] == {"numerics.node_spacing_mm": 0.2}
+    # at half the spacing the default's bead-noise field (50 cells of 0.267 mm) and
+    # stretched-front start stay, also when the spacing is halved again
     default = Config.build()
     assert fine.noise_cells == 100 and default.noise_cells == 50
+    assert fine.numerics.stretch_start_mm == default.numerics.stretch_start_mm == 1.6
     assert Config.build(preset="fine", **{"numerics.node_spacing_mm": 0.1}).noise_cells == 200
     both = Config.build(preset=("experiment", "fine"))
     assert (both.domain.width_mm, both.numerics.node_spacing_mm) == (200.0, 0.2)
@@ -227,7 +270,7 @@ def test_presets_sit_between_the_file_and_the_overrides():
         ({"numerics.sector_deg": 400}, ["numerics.sector_deg = 400", "> 0 and <= 360"]),
         ({"noise.amplitude": 1.0}, ["noise.amplitude = 1.0", ">= 0 and < 1"]),
         ({"numerics.grid_spacing_mm": -0.1}, ["numerics.grid_spacing_mm = -0.1", "> 0"]),
-        ({"numerics.stretch_start_mm": 0}, ["numerics.stretch_start_mm = 0", "> 0"]),
+        ({"numerics.stretch_start_mm": -1}, ["numerics.stretch_start_mm = -1", ">= 0"]),
         ({"limits.max_steps": -3}, ["limits.max_steps = -3", ">= 0"]),
         ({"phi": "abc"}, ["phi = 'abc'", "valid number"]),
         ({"domain.initial_radius_mm": 0.3}, ["domain.initial_radius_mm = 0.3", "too few"]),

@@ -98,7 +98,7 @@ def test_nozzle_ends_slide_along_the_inlet_wall():
     assert now[0] > start[0] + 1.0 and now[1] < start[1] - 1.0  # both ends moved outward
 
 
-@pytest.mark.parametrize(("phi", "least", "measured"), [(0.2, 0.9, 0.99), (0.43, 0.75, 0.85)])
+@pytest.mark.parametrize(("phi", "least", "measured"), [(0.2, 0.9, 1.05), (0.43, 0.75, 1.90)])
 def test_a_noise_free_half_disc_stays_a_half_disc(phi, least, measured):
     """With the wall a mirror, a noise-free half-disc at the nozzle grows like
     half of a noise-free disc, which stays round (radius spread 0.1 mm at
@@ -106,7 +106,9 @@ def test_a_noise_free_half_disc_stays_a_half_disc(phi, least, measured):
     the height over the half-width at 150 mm^2 stays above ``least``
     (``measured`` now). At phi = 0.2 both ends stay mobile; at 0.43 the
     front is close to L_max by then (L = 0.32 R, about 3.2 mm against 3.85)
-    and an end, whose sector the wall halves, may stagnate. Two wall effects flattened it before:
+    and an end, whose sector the wall halves, may stagnate: the half-disc
+    grows taller than wide (docs/validation.md, "Walls"). Two wall effects
+    flattened it before:
     the new end node put on the chord between the placed nodes next to the
     wall, not on the target spline (0.85 at phi = 0.2), and the stretched
     front of a move at the wall passed to the inner side only, thinning the

@@ -130,7 +130,8 @@ def _check(what: str, pinned: dict[str, Any], got: dict[str, Any]) -> None:
 def test_the_pins_are_of_the_cases():
     """Every case has its config file and its pins, and the files are the cases'."""
     names = sorted(golden.CASES)
-    assert sorted(p.stem for p in (GOLDEN / "configs").glob("*.toml")) == names
+    configs = GOLDEN / "configs"
+    assert sorted(str(p.relative_to(configs))[:-5] for p in configs.glob("*/*.toml")) == names
     assert sorted(PINS["cases"]) == names
     for name in names:
         assert golden.read_config(GOLDEN / "configs" / f"{name}.toml") == golden.case_config(
@@ -140,7 +141,8 @@ def test_the_pins_are_of_the_cases():
 
 @pytest.mark.parametrize("case", sorted(PINS["cases"]))
 def test_golden_run(case):
-    """The config file 0.4.0 wrote, run to its end, gives the pinned results."""
+    """The case's config file (0.4.0's, or the current version's), run to its
+    end, gives the pinned results."""
     config = golden.read_config(GOLDEN / "configs" / f"{case}.toml")
     got, _ = golden.run_pins(config)
     _check(f"case {case!r}", PINS["cases"][case], got)

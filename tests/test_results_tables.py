@@ -93,8 +93,8 @@ def test_a_table_edited_into_another_shape_fails(results):
 def test_format_and_parse_agree(results):
     """A table the script formats parses back to its cells, notes and commands."""
     spec = results.SPEC["readme"]
-    rows = [[f"{p:g}", "5.23 ± 0.15", "5.34", "0.98", "4.3"] for p in results.PHIS]
-    note = results.format_note(spec.notes[0], "0.360 ± 0.005")
+    rows = [[f"{p:g}", "5.23 ± 0.15", "5.34", "0.98", "4.3"] for p in results.REPRODUCE_PHIS]
+    note = results.format_note(spec.notes[0], "0.360 ± 0.005", "0.318")
     block = results.format_table(spec, rows, [note], ["fingers reproduce"], "0.4.0")
     parsed = results.parse_block(block)
     assert tuple(parsed["header"]) == spec.header

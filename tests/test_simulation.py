@@ -584,10 +584,11 @@ def test_wedge_front_fills_only_as_deep_as_the_front():
 
 def shed_on_a_straight_front(pick, **overrides):
     """Shed 0.6 of the beads of three moved nodes (1 each) with reach 1 mm on
-    a straight line front (0.4 mm spacing, no noise); ``pick(ids)`` gives
-    (moved ids, node before, node after). Checks that the moved nodes keep
-    0.8 each and no cell lost beads; returns (nf, ids, beads gained per grid
-    column, column centres x in mm)."""
+    a straight line front (0.4 mm spacing, no noise; the receivers from the
+    end of the moved stretch, ``stretch_start_mm = 0``, unless ``overrides``
+    say otherwise); ``pick(ids)`` gives (moved ids, node before, node after).
+    Checks that the moved nodes keep 0.8 each and no cell lost beads; returns
+    (nf, ids, beads gained per grid column, column centres x in mm)."""
     sim = make(
         0.3,
         seed=2,
@@ -595,6 +596,7 @@ def shed_on_a_straight_front(pick, **overrides):
             "domain.geometry": "line",
             "noise.amplitude": 0.0,
             "numerics.thickness_noise": 0.0,
+            "numerics.stretch_start_mm": 0.0,
             **overrides,
         },
     )
@@ -893,8 +895,9 @@ def test_the_most_pockets_are_counted_at_every_percent_of_the_cell():
     each whole percent of the cell's area, the same however the steps are
     called (one run(), steps of 137, a resume from a checkpoint) and equal to
     a count by hand at each percent. This 50 mm cell at phi = 0.3 closes a
-    pocket (at 67 % air) and compacts it again before it jams."""
-    cfg = Config.build(phi=0.3, seed=2, **{"domain.width_mm": 50.0, "domain.height_mm": 50.0})
+    pocket (at 63 % air) and compacts it again before it jams (of seeds 0-11,
+    only seed 11 does)."""
+    cfg = Config.build(phi=0.3, seed=11, **{"domain.width_mm": 50.0, "domain.height_mm": 50.0})
     whole = Simulation(cfg)
     whole.run()
     s = whole.summary()

@@ -278,6 +278,28 @@ def test_lambda_by_phi_and_fig11(tmp_path, capsys):
     assert fit["slope_cm"] == pytest.approx(float(x @ y / (x @ x)), rel=1e-9)
 
 
+def test_fig11_fits_the_papers_phi_range():
+    """The slope is fitted over phi = 0.1-0.5 (FIG11_FIT_PHI) when two or more
+    points lie there, else over every point; the slope over every point is
+    reported too."""
+    from frictional_fingers.analysis import slope_through_origin
+    from frictional_fingers.plotting import figure_fig11
+    from frictional_fingers.theory import chi
+
+    def point(phi, lam):
+        return {"phi": phi, "lambda_mm": lam, "lambda_std_mm": 0.1}
+
+    points = [point(0.05, 12.0), point(0.1, 10.0), point(0.3, 5.3), point(0.6, 1.9)]
+    _, fit = figure_fig11(points, 3.61)
+    x, y = chi(np.array([0.1, 0.3])), np.array([1.0, 0.53])
+    assert fit["fit_phi"] == [0.1, 0.3]
+    assert fit["slope_cm"] == pytest.approx(float(x @ y / (x @ x)), rel=1e-12)
+    every = slope_through_origin(chi(np.array([0.05, 0.1, 0.3, 0.6])), [1.2, 1.0, 0.53, 0.19])
+    assert fit["slope_all_cm"] == pytest.approx(every[0], rel=1e-12)
+    _, outside = figure_fig11([point(0.6, 1.9), point(0.7, 1.2)], 3.61)
+    assert outside["fit_phi"] == [0.6, 0.7] and outside["slope_cm"] == outside["slope_all_cm"]
+
+
 def test_fig11_theory_line_uses_the_sweeps_a(tmp_path, capsys):
     from frictional_fingers.analysis import sweep_a_mm2
     from frictional_fingers.cli import main
@@ -327,16 +349,21 @@ def test_reproduce_passes_its_settings_to_every_run(tmp_path, capsys):
         ]
     )
     rows = read_results(out)
-    assert sorted(float(r["phi"]) for r in rows) == [0.1, 0.2, 0.3, 0.4, 0.5]
+    assert sorted(float(r["phi"]) for r in rows) == [0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
     assert all(r["status"] == "done" and float(r["width_mm"]) == 20 for r in rows)
     for r in rows:
         config = Config.from_toml((out / r["run"] / "config.toml").read_text())
         assert config.numerics.node_spacing_mm == 0.3
     assert (out / "fig11.png").stat().st_size > 5000 and (out / "fig9.png").stat().st_size > 5000
     printed = capsys.readouterr().out
-    assert "Fig. 11: fitted slope" in printed
-    ratio = float(rows[0]["lambda_mm"]) / float(rows[0]["lambda_theory_mm"])
-    assert f"Lambda / theory by phi: 0.1: {ratio:.2f}, 0.2: " in printed
+    # the slope over the paper's phi = 0.1-0.5, and over every phi
+    fit = json.loads((out / "fig11.json").read_text())
+    assert fit["fit_phi"] == [0.1, 0.5] and fit["slope_all_cm"] != fit["slope_cm"]
+    assert f"Fig. 11: fitted slope {fit['slope_cm']:.4f}" in printed
+    assert f"over phi 0.1-0.5, {fit['slope_all_cm']:.4f} cm over every phi" in printed
+    by_phi = {float(r["phi"]): r for r in rows}
+    ratio = float(by_phi[0.05]["lambda_mm"]) / float(by_phi[0.05]["lambda_theory_mm"])
+    assert f"Lambda / theory by phi: 0.05: {ratio:.2f}, 0.1: " in printed
 
 
 def _row(phi, lam, setting, status="done", stop="edge", tips=3, pockets="", air="2500", most=""):

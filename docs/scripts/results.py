@@ -43,7 +43,11 @@ DOC = ROOT / "docs" / "validation.md"
 README = ROOT / "README.md"
 SCRIPT = "python docs/scripts/results.py"
 PHIS = (0.1, 0.2, 0.3, 0.4, 0.5)
+# fingers reproduce's: the paper's phi and the experiments' wider chi range
+REPRODUCE_PHIS = (0.05, *PHIS, 0.6)
 FIG9_PHIS = (0.1, 0.3, 0.5)
+CONVERGENCE_PHIS = (0.1, 0.3, 0.5)
+CONVERGENCE_SPACINGS = (0.4, 0.2, 0.1)
 
 # ---------------------------------------------------------------------------
 # the format: what a table looks like, written and parsed by the same code
@@ -120,7 +124,7 @@ FLAT_ROWS = (
     "line, 60 mm × 60 mm, φ = 0.45",
     "line, 60 mm × 60 mm, φ = 0.5",
     "line, 60 mm × 60 mm, φ = 0.55",
-    "line, 60 mm × 60 mm, φ = 0.5, `--preset fine --set numerics.mobile_nodes=5`",
+    "line, 60 mm × 60 mm, φ = 0.5, `--preset fine` (δ = 0.2 mm)",
     "line, the experiment's cell, φ = 0.5",
 )
 WALL_ROWS = (
@@ -140,8 +144,11 @@ SPECS: tuple[Spec, ...] = (
         "readme",
         ("φ", "Λ (mm)", "theory (mm)", "Λ / theory", "most pockets per run"),
         ("label", "pm", "num", "num", "num"),
-        _phi_rows(PHIS),
-        ("Fitted slope of Λ against χ(φ): {pm} cm (paper 0.38 cm).",),
+        _phi_rows(REPRODUCE_PHIS),
+        (
+            "Fitted slope of Λ against χ(φ) over φ = 0.1-0.5: {pm} cm "
+            "(over every φ: {num} cm; paper 0.38 cm).",
+        ),
     ),
     Spec(
         "fig11",
@@ -156,10 +163,13 @@ SPECS: tuple[Spec, ...] = (
             "stops",
         ),
         ("label", "pm", "num", "num", "num", "num", "stops"),
-        _phi_rows(PHIS),
+        _phi_rows(REPRODUCE_PHIS),
         (
-            "Fitted slope of Λ against χ(φ) through the origin: **{pm} cm** "
+            "Fitted slope of Λ against χ(φ) through the origin over φ = 0.1-0.5: "
+            "**{pm} cm**; over every φ: {num} cm "
             "(theory 2 sqrt(A) = {num} cm; paper 0.38 cm).",
+            "On 200 mm × 200 mm, to the first wall, φ = 0.05 gives Λ = {pm} mm, "
+            "{num} of the theory.",
         ),
     ),
     Spec(
@@ -187,9 +197,18 @@ SPECS: tuple[Spec, ...] = (
     Spec(
         "convergence",
         "doc",
-        ("φ", "runs", "Λ at δ = 0.4 mm (mm)", "Λ at δ = 0.2 mm (mm)", "change"),
-        ("label", "int", "pm", "pm", "dpct"),
-        ("0.3", "0.5"),
+        (
+            "φ",
+            "runs",
+            "Λ at δ = 0.4 mm (mm)",
+            "Λ at δ = 0.2 mm (mm)",
+            "Λ at δ = 0.1 mm (mm)",
+            "change 0.4 → 0.2",
+            "change 0.2 → 0.1",
+            "finger tips at δ = 0.4 / 0.2 / 0.1",
+        ),
+        ("label", "int", "pm", "pm", "pm", "dpct", "dpct", "num3"),
+        _phi_rows(CONVERGENCE_PHIS),
     ),
     Spec(
         "experiment",
@@ -540,7 +559,7 @@ def measure_reproduce(q: Runner) -> Tables:
     args = [
         "reproduce",
         "--seeds",
-        "1" if q.quick else "3",
+        "1" if q.quick else "5",
         *size_sets(q),
         "--workers",
         str(q.workers),
@@ -550,9 +569,25 @@ def measure_reproduce(q: Runner) -> Tables:
     q.run(*args)
     entries, table_cmd = q.table(d)
     fit = json.loads((d / "fig11.json").read_text())
-    commands = [q.shown(args), table_cmd]
+    # phi = 0.05's fingers (Lambda 16 mm) need a wider cell than 100 mm to be steady
+    wide, wide_cmds = q.sweep(
+        "reproduce-wide",
+        "--phi",
+        "0.05",
+        "--seeds",
+        "1" if q.quick else "5",
+        *size_args(q, (200, 200), (60, 60)),
+        "--set",
+        "domain.edge_stop=front",
+    )
+    wide_entries, wide_table = q.table(wide)
+    w = by_phi(wide_entries, 0.05)
+    wide_note = format_note(
+        SPEC["fig11"].notes[1], pm(w["lambda_mm"], w["lambda_std_mm"]), f2(w["lambda_ratio"])
+    )
+    commands = [q.shown(args), table_cmd, *wide_cmds, wide_table]
     fig11, readme = [], []
-    for phi in PHIS:
+    for phi in REPRODUCE_PHIS:
         e = by_phi(entries, phi)
         theory = e["lambda_mm"] / e["lambda_ratio"]
         lam = pm(e["lambda_mm"], e["lambda_std_mm"])
@@ -571,13 +606,17 @@ def measure_reproduce(q: Runner) -> Tables:
             [f"{phi:g}", lam, f2(theory), f2(e["lambda_ratio"]), f"{e['pockets_most']:.1f}"]
         )
     slope = pm(fit["slope_cm"], fit["slope_stderr_cm"], 3)
+    every = f"{fit['slope_all_cm']:.3f}"
     return {
         "fig11": (
             fig11,
-            [format_note(SPEC["fig11"].notes[0], slope, f"{fit['theory_slope_cm']:.2f}")],
+            [
+                format_note(SPEC["fig11"].notes[0], slope, every, f"{fit['theory_slope_cm']:.2f}"),
+                wide_note,
+            ],
             commands,
         ),
-        "readme": (readme, [format_note(SPEC["readme"].notes[0], slope)], [q.shown(args)]),
+        "readme": (readme, [format_note(SPEC["readme"].notes[0], slope, every)], [q.shown(args)]),
     }
 
 
@@ -591,7 +630,7 @@ def _link_finished_runs(src: Path, dst: Path) -> None:
 
 
 def measure_fig9(q: Runner) -> Tables:
-    # the first three seeds are those of `fingers reproduce`: linked, not run again
+    # the first five seeds are those of `fingers reproduce`: linked, not run again
     _link_finished_runs(q.out / "reproduce", q.out / "sweep8")
     d, commands = q.sweep(
         "sweep8",
@@ -642,32 +681,33 @@ def measure_convergence(q: Runner) -> Tables:
     d, commands = q.sweep(
         "convergence",
         "--phi",
-        "0.3,0.5",
+        ",".join(f"{p:g}" for p in CONVERGENCE_PHIS),
         "--seeds",
         "1" if q.quick else "3",
         *size_args(q, (100, 100), (40, 40)),
         "--set",
-        "numerics.node_spacing_mm=0.4,0.2",
+        "numerics.node_spacing_mm=" + ",".join(f"{s:g}" for s in CONVERGENCE_SPACINGS),
         "--set",
         "domain.edge_stop=front",
     )
     rows = read_rows(d)
     table = []
-    for phi in (0.3, 0.5):
-        by = {}
+    for phi in CONVERGENCE_PHIS:
+        lams: dict[float, list[float]] = {}
+        tips: dict[float, list[float]] = {}
         for r in rows_at(rows, phi):
             spacing = json.loads(r["overrides"])["numerics.node_spacing_mm"]
-            by.setdefault(spacing, []).append(float(r["lambda_mm"]))
-        coarse, fine = by[0.4], by[0.2]
+            lams.setdefault(spacing, []).append(float(r["lambda_mm"]))
+            tips.setdefault(spacing, []).append(float(r["finger_tips"]))
+        means = [statistics.mean(lams[s]) for s in CONVERGENCE_SPACINGS]
         std = lambda v: statistics.stdev(v) if len(v) > 1 else 0.0  # noqa: E731
-        change = statistics.mean(fine) / statistics.mean(coarse) - 1
         table.append(
             [
                 f"{phi:g}",
-                str(len(coarse)),
-                pm(statistics.mean(coarse), std(coarse)),
-                pm(statistics.mean(fine), std(fine)),
-                f"{100 * change:+.1f} %",
+                str(len(lams[CONVERGENCE_SPACINGS[0]])),
+                *(pm(statistics.mean(lams[s]), std(lams[s])) for s in CONVERGENCE_SPACINGS),
+                *(f"{100 * (b / a - 1):+.1f} %" for a, b in zip(means, means[1:])),
+                " / ".join(f"{statistics.mean(tips[s]):.1f}" for s in CONVERGENCE_SPACINGS),
             ]
         )
     return {"convergence": (table, [], commands)}
@@ -745,8 +785,6 @@ def measure_flat(q: Runner) -> Tables:
         *small,
         "--preset",
         "fine",
-        "--set",
-        "numerics.mobile_nodes=5",
     )
     cell = ["--width", "40", "--height", "60"] if q.quick else []
     d3, c3 = q.sweep(

@@ -1,7 +1,7 @@
 """frictional-fingers: frictional fingering of air displacing a granular suspension
 in a Hele-Shaw cell, after Eriksen et al., Phys. Rev. E 92, 032203 (2015)."""
 
-__version__ = "0.4.2"
+__version__ = "0.5.0"
 
 from .config import Config, ConfigError
 from .simulation import Result, Simulation, simulate

@@ -94,6 +94,14 @@ def self_crossings(xy: np.ndarray, closed: bool = True) -> int:
     return int(_count_crossings(xy[:, 0].copy(), xy[:, 1].copy(), cell, closed))
 
 
+# The phi range Fig. 11's slope is fitted over (the paper's simulations). Below
+# it the 100 mm cell holds too few fingers to be steady before the first wall
+# (Lambda's theory at phi = 0.05 is 16 mm); above it the steady finger's side
+# front u Lambda (u = phi / (1 - phi) > 1) is thicker than L_max = Lambda, so no
+# steady finger fits the model (docs/validation.md, "Fig. 11").
+FIG11_FIT_PHI = (0.1, 0.5)
+
+
 def slope_through_origin(x, y) -> tuple[float, float]:
     """Least-squares slope of y = s x and its standard error."""
     x = np.asarray(x, float)

@@ -13,6 +13,7 @@ import click
 
 from . import __version__, figures, runner, storage
 from .config import (
+    CURRENT_DEFAULTS,
     INT64_MAX,
     PRESETS,
     Config,
@@ -108,7 +109,15 @@ def build_config(
             raise UserError(f"--config {config_file}: {err.strerror}") from None
         except UnicodeDecodeError:
             raise UserError(f"--config {config_file}: not a text (TOML) file") from None
-        return Config.from_toml(text, preset=presets, **overrides)
+        config = Config.from_toml(text, preset=presets, **overrides)
+        if "defaults" not in overrides and config.defaults != CURRENT_DEFAULTS:
+            click.echo(
+                f"fingers: note: --config {config_file} is read with version "
+                f"{config.defaults}'s defaults (a file without `defaults` is 0.4's); "
+                f'add defaults = "{CURRENT_DEFAULTS}" for the current ones',
+                err=True,
+            )
+        return config
     return Config.build(preset=presets, **overrides)
 
 
@@ -643,7 +652,7 @@ def tilt_figure(sweep_dir: Path | None, out: Path | None, workers: int) -> None:
     click.echo(str(path))
 
 
-def _fig11(sweep_dir: Path, out: Path) -> dict[str, float]:
+def _fig11(sweep_dir: Path, out: Path) -> dict[str, Any]:
     try:
         return figures.fig11(sweep_dir, out)
     except figures.FigureError as err:
@@ -675,11 +684,23 @@ def _why(err: Exception) -> str:
     return str(err).splitlines()[0] if str(err) else type(err).__name__
 
 
+# fingers reproduce's filling fractions: the paper's 0.1-0.5 and the experiments' wider
+# chi range (about 1-6) on either side
+REPRODUCE_PHIS = "0.05,0.1,0.2,0.3,0.4,0.5,0.6"
+
+
 @cli.command()
 @click.option(
     "--out", type=click.Path(path_type=Path), default=Path("runs/reproduce"), show_default=True
 )
-@click.option("--seeds", type=int, default=3, show_default=True)
+@click.option("--seeds", type=int, default=5, show_default=True)
+@click.option(
+    "--phi",
+    "phis",
+    default=REPRODUCE_PHIS,
+    show_default=True,
+    help="filling fractions, comma-separated (the slope is fitted over 0.1-0.5)",
+)
 @click.option(
     "--set",
     "sets",
@@ -693,20 +714,23 @@ def _why(err: Exception) -> str:
 def reproduce(
     out: Path,
     seeds: int,
+    phis: str,
     sets: tuple[str, ...],
     presets: tuple[str, ...],
     workers: int | None,
     scheduler: str | None,
 ) -> None:
-    """The paper's Fig. 11 and Fig. 9: phi = 0.1 ... 0.5 x seeds on 100 x 100 mm."""
+    """The paper's Fig. 11 and Fig. 9: phi = 0.05 ... 0.6 x seeds on 100 x 100 mm."""
     from .analysis import sweep_table
 
-    grid = {"phi": [0.1, 0.2, 0.3, 0.4, 0.5]}
+    grid = {"phi": _float_list(phis, "--phi")}
     base = build_config(None, {}, sets, presets)
     rows = _do_sweep(grid, seeds, 0, base, workers, scheduler, out, False)
     fit = _fig11(out, out / "fig11.png")
+    lo, hi = fit["fit_phi"]
     click.echo(
-        f"Fig. 11: fitted slope {fit['slope_cm']:.4f} ± {fit['slope_stderr_cm']:.4f} cm "
+        f"Fig. 11: fitted slope {fit['slope_cm']:.4f} ± {fit['slope_stderr_cm']:.4f} cm over "
+        f"phi {lo:g}-{hi:g}, {fit['slope_all_cm']:.4f} cm over every phi "
         f"(paper 0.38 cm, theory {fit['theory_slope_cm']:.4f} cm) -> {out / 'fig11.png'}"
     )
     ratios = [f"{e['phi']:g}: {e['lambda_ratio']:.2f}" for e in sweep_table(rows) if e["n"]]

@@ -7,6 +7,11 @@ the link range L_max the theoretical finger half-width Lambda(phi).
 A config round-trips through TOML (:meth:`Config.to_toml`,
 :meth:`Config.from_toml`); invalid values raise :class:`ConfigError` with a
 message naming the key and the allowed range.
+
+The top-level key ``defaults`` names the version whose defaults fill the keys
+a config leaves out (:data:`VERSION_DEFAULTS`): a config file without it was
+written before it existed and is read with version 0.4's, so that it keeps
+giving 0.4's results.
 """
 
 from __future__ import annotations
@@ -36,6 +41,37 @@ class ConfigError(ValueError):
     """An invalid configuration value; the message names the key and the range."""
 
 
+# the value of a cell-length key in 50 cells of the paper's grid (2/3 of 0.4 mm)
+PAPER_NOISE_CORRELATION_MM = 50 * 2.0 / 3.0 * 0.4
+
+# the defaults that changed from one version to the next, by the top-level key
+# ``defaults``: a key a config leaves out takes its version's value here (else the
+# Field's default, the same in every version). 0.5 holds the scheme's physical lengths
+# in mm at every node spacing (docs/model.md, "Lengths"): the bead noise's
+# correlation and the start of the stretched front's receivers. In 0.4 they were
+# counted in grid cells (50) and nodes (the end of the moved stretch: 0 mm).
+VERSION_DEFAULTS: dict[str, dict[str, Any]] = {
+    "0.4": {
+        "numerics.stretch_start_mm": 0.0,
+        "noise.correlation_cells": 50,
+        "noise.correlation_mm": None,
+    },
+    "0.5": {
+        "numerics.stretch_start_mm": 1.6,
+        "noise.correlation_cells": None,
+        "noise.correlation_mm": PAPER_NOISE_CORRELATION_MM,
+    },
+}
+DefaultsVersion = Literal["0.4", "0.5"]
+CURRENT_DEFAULTS: DefaultsVersion = "0.5"
+# what a config file without ``defaults`` was written by
+UNVERSIONED_DEFAULTS: DefaultsVersion = "0.4"
+
+
+def _current(key: str) -> Any:
+    return VERSION_DEFAULTS[CURRENT_DEFAULTS][key]
+
+
 # named sets of dotted-key settings (``Config.build(preset=...)``, ``--preset``)
 PRESETS: dict[str, dict[str, Any]] = {
     # a run that goes on after its front reaches a wall: the front piles up against
@@ -49,17 +85,9 @@ PRESETS: dict[str, dict[str, Any]] = {
         "domain.height_mm": 300.0,
         "domain.geometry": "nozzle",
     },
-    # half the paper's node spacing (grid, move and L noise halve with it), the bead
-    # noise kept as wide as the default's (50 cells of 0.267 mm) at any spacing, the
-    # stretched front passed on from 1.2 mm of chain, and the whole segment (1.2 mm)
-    # mobile as in the paper: the reading whose central injections branch most
-    # (docs/validation.md, section 5)
-    "fine": {
-        "numerics.node_spacing_mm": 0.2,
-        "noise.correlation_mm": 50 * 2.0 / 3.0 * 0.4,
-        "numerics.stretch_start_mm": 1.2,
-        "numerics.mobile_nodes": 7,
-    },
+    # half the paper's node spacing: grid, move and L noise halve with it, the
+    # physical lengths stay (docs/validation.md, "Convergence")
+    "fine": {"numerics.node_spacing_mm": 0.2},
 }
 
 
@@ -307,11 +335,12 @@ class Numerics(_Section):
         "(thickness), or only the part of Eq. 10's annulus that pushing along the normals "
         "leaves out, L (L kappa / 2) dl (annulus)",
     )
-    stretch_start_mm: float | None = Field(
-        None,
-        gt=0,
+    stretch_start_mm: float = Field(
+        _current("numerics.stretch_start_mm"),
+        ge=0,
         description="chain distance from the moved node at which the stretched "
-        "front's receivers begin, mm (unset: the end of the moved stretch, 4 delta)",
+        "front's receivers begin, mm, or the end of the moved stretch (4 delta) "
+        "if that is farther (0: always there)",
     )
 
     @model_validator(mode="after")
@@ -335,14 +364,17 @@ class Noise(_Section):
     """Correlated perturbation of the initial bead field (SPEC section 5)."""
 
     amplitude: float = Field(0.05, ge=0, lt=1, description="bound of the perturbation")
-    correlation_cells: int = Field(
-        50, ge=1, le=INT64_MAX, description="coarse-lattice spacing, cells"
+    correlation_cells: int | None = Field(
+        _current("noise.correlation_cells"),
+        ge=1,
+        le=INT64_MAX,
+        description="coarse-lattice spacing in grid cells (instead of correlation_mm)",
     )
     correlation_mm: float | None = Field(
-        None,
+        _current("noise.correlation_mm"),
         gt=0,
-        description="coarse-lattice spacing in mm, rounded to whole grid cells "
-        "(overrides correlation_cells: keeps the field's width when the spacing changes)",
+        description="coarse-lattice spacing in mm, rounded to whole grid cells: "
+        "the field's width at any node spacing",
     )
     mode: Literal["absolute", "relative"] = Field(
         "absolute", description="f = phi + n (absolute) or phi (1 + n) (relative)"
@@ -387,6 +419,11 @@ class Output(_Section):
 class Config(_Section):
     """Everything that fixes a run; with the seed it fixes it bit for bit."""
 
+    defaults: DefaultsVersion = Field(
+        CURRENT_DEFAULTS,
+        description="the version whose defaults fill the keys left out "
+        "(a config file without this key: 0.4)",
+    )
     phi: float = Field(0.3, gt=0, lt=1, description="normalised filling fraction")
     seed: int = Field(0, ge=0, le=INT64_MAX, description="random seed")
     name: str | None = Field(None, description="run name (default: derived from phi and seed)")
@@ -397,6 +434,41 @@ class Config(_Section):
     flow: Flow = Flow()
     limits: Limits = Limits()
     output: Output = Output()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _version_defaults(cls, data: Any) -> Any:
+        """Fill the keys whose default changed with their version's values
+        (:data:`VERSION_DEFAULTS`). The bead noise's width is given by one of its
+        two keys (a 0.4 config has both, and correlation_mm, if set, wins)."""
+        if not isinstance(data, dict):
+            return data
+        version = data.get("defaults", CURRENT_DEFAULTS)
+        if isinstance(version, float):  # --set defaults=0.4 reads as a number
+            version = data["defaults"] = f"{version:g}"
+        if version not in VERSION_DEFAULTS:
+            return data  # the field's own check names the allowed values
+        data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+        noise = data.setdefault("noise", {})
+        if not isinstance(noise, dict) or not isinstance(data.setdefault("numerics", {}), dict):
+            return data
+        cells, mm = noise.get("correlation_cells"), noise.get("correlation_mm")
+        if version != UNVERSIONED_DEFAULTS:  # 0.4 kept both, correlation_mm winning
+            if cells is not None and mm is not None:
+                raise ValueError(
+                    f"noise.correlation_cells = {cells!r} and noise.correlation_mm = {mm!r}: "
+                    "set one of them (the other unset)"
+                )
+            if cells is None and mm is None:  # neither given: the version's default
+                noise.pop("correlation_cells", None)
+                noise.pop("correlation_mm", None)
+            else:
+                noise.setdefault("correlation_cells", None)
+                noise.setdefault("correlation_mm", None)
+        for key, value in VERSION_DEFAULTS[version].items():
+            section, name = key.split(".")
+            data[section].setdefault(name, value)
+        return data
 
     @model_validator(mode="after")
     def _fits(self) -> Config:
@@ -451,7 +523,7 @@ class Config(_Section):
     def noise_cells(self) -> int:
         """Coarse-lattice spacing of the bead noise, grid cells."""
         if self.noise.correlation_mm is None:
-            return self.noise.correlation_cells
+            return int(self.noise.correlation_cells or 0)
         return int(round(self.noise.correlation_mm / self.numerics.grid_mm))
 
     @property
@@ -492,7 +564,8 @@ class Config(_Section):
 
     @classmethod
     def from_toml(cls, text: str, *, preset: PresetNames = None, **overrides: Any) -> Config:
-        return cls.build(_parse_toml(text), preset=preset, **overrides)
+        """The config of a TOML file; one without ``defaults`` is read with 0.4's."""
+        return cls.build(_versioned(_parse_toml(text)), preset=preset, **overrides)
 
     @classmethod
     def from_written(cls, text: str) -> Config:
@@ -502,7 +575,7 @@ class Config(_Section):
         the new default: ``numerics.mobile_nodes`` (default 5 since version
         0.2) was the whole segment before it existed.
         """
-        data = _parse_toml(text)
+        data = _versioned(_parse_toml(text))
         numerics = data.setdefault("numerics", {})
         if isinstance(numerics, dict) and "mobile_nodes" not in numerics:
             numerics["mobile_nodes"] = numerics.get(
@@ -634,6 +707,11 @@ def _parse_toml(text: str) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"config file is not valid TOML: {err}") from None
+
+
+def _versioned(data: dict[str, Any]) -> dict[str, Any]:
+    """A config file's data, read with 0.4's defaults if it names no version."""
+    return {"defaults": UNVERSIONED_DEFAULTS, **data}
 
 
 def _nested(data: dict[str, Any]) -> dict[str, Any]:

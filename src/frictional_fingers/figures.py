@@ -45,10 +45,11 @@ def _pyplot():
     return plt
 
 
-def fig11(sweep_dir: Path, out: Path) -> dict[str, float]:
+def fig11(sweep_dir: Path, out: Path) -> dict[str, Any]:
     """Fig. 11 of a sweep's finished runs into ``out`` (and its numbers into
-    ``out`` with suffix .json): the fitted slope and its standard error (cm)
-    and the theory's slope 2 sqrt(A) (cm)."""
+    ``out`` with suffix .json): the slope fitted over phi = 0.1-0.5 and its
+    standard error (cm), the phi range fitted, the slope over every phi and
+    the theory's slope 2 sqrt(A) (cm); see ``plotting.figure_fig11``."""
     from .analysis import lambda_by_phi, sweep_a_mm2
     from .plotting import figure_fig11
 

@@ -217,23 +217,55 @@ def write_movie(run, path, fps: int = 10, max_pixels: int = 720) -> int:
 
 def figure_fig11(points: list[dict], a_mm2: float):
     """Lambda against chi(phi): one point per phi (mean, std over seeds), the
-    theory line of slope 2 sqrt(A) and the fitted slope. Returns (fig, fit)."""
+    theory line of slope 2 sqrt(A) and the slope fitted over the points with
+    phi in ``analysis.FIG11_FIT_PHI`` (all of them if fewer than two are; the
+    others drawn open). Returns (fig, fit): the slope and its standard error
+    (cm), the theory's slope, the fit's phi range, and the slope over every
+    point."""
     import matplotlib.pyplot as plt
 
-    from .analysis import slope_through_origin
+    from .analysis import FIG11_FIT_PHI, slope_through_origin
     from .theory import chi
 
-    x = np.array([chi(p["phi"]) for p in points])
+    phi = np.array([p["phi"] for p in points])
+    x = chi(phi)
     y = np.array([p["lambda_mm"] for p in points]) / 10.0  # cm, as in the paper
     err = np.array([p["lambda_std_mm"] for p in points]) / 10.0
-    slope, slope_err = slope_through_origin(x, y)
+    fitted = (phi >= FIG11_FIT_PHI[0] - 1e-12) & (phi <= FIG11_FIT_PHI[1] + 1e-12)
+    if fitted.sum() < 2:
+        fitted[:] = True
+    slope, slope_err = slope_through_origin(x[fitted], y[fitted])
+    slope_all, slope_all_err = slope_through_origin(x, y)
     fig, ax = plt.subplots(figsize=(5.5, 4))
-    ax.errorbar(x, y, yerr=err, fmt="o", capsize=3, label="simulation (mean ± std over seeds)")
+    ax.errorbar(
+        x[fitted],
+        y[fitted],
+        yerr=err[fitted],
+        fmt="o",
+        capsize=3,
+        label="simulation (mean ± std over seeds)",
+    )
+    if not fitted.all():
+        ax.errorbar(
+            x[~fitted],
+            y[~fitted],
+            yerr=err[~fitted],
+            fmt="o",
+            mfc="none",
+            capsize=3,
+            color="tab:blue",
+            label="not fitted",
+        )
     xs = np.linspace(0, max(6.0, x.max() * 1.1), 50)
     theory_slope = 2 * np.sqrt(a_mm2) / 10.0
     ax.plot(xs, theory_slope * xs, "k--", label=f"theory, slope 2 sqrt(A) = {theory_slope:.3f} cm")
+    lo, hi = phi[fitted].min(), phi[fitted].max()
     ax.plot(
-        xs, slope * xs, "-", color="tab:red", label=f"fit, slope {slope:.3f} ± {slope_err:.3f} cm"
+        xs,
+        slope * xs,
+        "-",
+        color="tab:red",
+        label=f"fit over phi {lo:g}-{hi:g}, slope {slope:.3f} ± {slope_err:.3f} cm",
     )
     for p, xi, yi in zip(points, x, y):
         ax.annotate(
@@ -245,7 +277,14 @@ def figure_fig11(points: list[dict], a_mm2: float):
     ax.set_ylim(0, None)
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
-    return fig, {"slope_cm": slope, "slope_stderr_cm": slope_err, "theory_slope_cm": theory_slope}
+    return fig, {
+        "slope_cm": slope,
+        "slope_stderr_cm": slope_err,
+        "theory_slope_cm": theory_slope,
+        "fit_phi": [float(lo), float(hi)],
+        "slope_all_cm": slope_all,
+        "slope_all_stderr_cm": slope_all_err,
+    }
 
 
 def figure_fig9(runs: list, columns: int = 4):

@@ -8,11 +8,14 @@ intended, raise the package version (pyproject.toml and
 src/frictional_fingers/__init__.py), write the changelog entry, then run this
 script and commit tests/golden. A refactoring must leave every pin as it is.
 
-What it writes, from the code it imports (0.4.0 for the files committed with it):
+What it writes, from the code it imports:
 
-- ``configs/<case>.toml``: each case's full config, ``Config.to_toml()``, as
-  ``fingers config`` of the version writes it. The pins are of the run of the
-  config read back from that file (``Config.from_toml``; ``Config.from_written``,
+- ``configs/<version>/<case>.toml``: each current case's full config,
+  ``Config.to_toml()``, as ``fingers config`` of the version writes it. The
+  files in ``configs/0.4/`` are 0.4.0's (no ``defaults`` key) and are not
+  rewritten: the script checks that they still read as their cases
+  (``CASES_04`` with ``defaults = "0.4"``). The pins are of the run of the
+  config read back from each file (``Config.from_toml``; ``Config.from_written``,
   which run files use, reads it the same: the script checks that).
 - ``summaries.json``: a ``platform`` block (machine, system, the versions of
   python, numpy, numba, scipy and the package, and a sha256 of the package's
@@ -22,7 +25,8 @@ What it writes, from the code it imports (0.4.0 for the files committed with it)
   order), bead field (``sim.concentration``), air fractions and recorded time
   series (``sim.series_array()``), so that the pin is bit for bit. Floats go
   through JSON with repr precision, which keeps a float64 exactly.
-- ``run-0.4.0/``: an interrupted run directory: its ``config.toml`` and its
+- ``run-0.4.0/`` (only with ``--run-dir``; else the one 0.4.0 made is kept and
+  its resume pinned): an interrupted run directory: its ``config.toml`` and its
   ``run.h5`` (a checkpoint, no summary) gzipped as ``run.h5.gz`` (0.2 MB instead
   of 2.6: a run file's checkpoint holds the stepper's arrays uncompressed, 4096
   node rows and a link-offset table of 1.5 MB at phi 0.3, whatever the cell's
@@ -70,6 +74,7 @@ import numpy as np
 
 import frictional_fingers
 from frictional_fingers import Config, Simulation, open_run
+from frictional_fingers.config import CURRENT_DEFAULTS
 
 HERE = Path(__file__).resolve().parent
 CONFIGS = HERE / "configs"
@@ -81,8 +86,17 @@ RUN_FILE = "run.h5"  # a run directory's run file (storage.RUN_FILE)
 UNPINNED = ("wall_s", "steps_per_s", "version")
 
 SMALL = {"domain.width_mm": 40.0, "domain.height_mm": 40.0}
-# name: (Config.build keyword arguments); the seeds differ so that seeding is covered
-CASES: dict[str, dict[str, Any]] = {
+# version 0.4's fine preset
+FINE_04 = {
+    "numerics.node_spacing_mm": 0.2,
+    "noise.correlation_mm": 50 * 2.0 / 3.0 * 0.4,
+    "numerics.stretch_start_mm": 1.2,
+    "numerics.mobile_nodes": 7,
+}
+# version 0.4's cases, "0.4/<name>": (Config.build keyword arguments); the seeds differ
+# so that seeding is covered. Their files are as 0.4.0 wrote them (no ``defaults``
+# key): they are never rewritten, and they must keep giving 0.4's results.
+CASES_04: dict[str, dict[str, Any]] = {
     # the defaults on a small cell, to the natural end (the air reaching a wall,
     # then on until no segment can move)
     "radial_default": dict(phi=0.3, seed=0, **SMALL),
@@ -112,15 +126,33 @@ CASES: dict[str, dict[str, Any]] = {
     "per_evaluation_noise": dict(
         phi=0.3, seed=6, **SMALL, **{"numerics.thickness_noise_mode": "per_evaluation"}
     ),
-    "fine": dict(
-        phi=0.3, seed=7, preset="fine", **{"domain.width_mm": 30.0, "domain.height_mm": 30.0}
-    ),
+    "fine": dict(phi=0.3, seed=7, **{"domain.width_mm": 30.0, "domain.height_mm": 30.0}, **FINE_04),
     # the run ends when the front first reaches a wall (the 0.3 reading)
     "edge_stop_front": dict(phi=0.3, seed=8, **SMALL, **{"domain.edge_stop": "front"}),
 }
 
+# the current version's cases, "<version>/<name>": written by the version's code
+CURRENT_CASES: dict[str, dict[str, Any]] = {
+    "radial_default": dict(phi=0.3, seed=10, **SMALL),
+    "nozzle": dict(phi=0.2, seed=11, **SMALL, **{"domain.geometry": "nozzle"}),
+    "line": dict(
+        phi=0.43,
+        seed=12,
+        **{"domain.width_mm": 30.0, "domain.height_mm": 30.0, "domain.geometry": "line"},
+    ),
+    "fine": dict(
+        phi=0.3, seed=13, preset="fine", **{"domain.width_mm": 30.0, "domain.height_mm": 30.0}
+    ),
+    "edge_stop_front": dict(phi=0.5, seed=14, **SMALL, **{"domain.edge_stop": "front"}),
+}
+CASES: dict[str, dict[str, Any]] = {
+    **{f"0.4/{name}": {**kw, "defaults": "0.4"} for name, kw in CASES_04.items()},
+    **{f"{CURRENT_DEFAULTS}/{name}": kw for name, kw in CURRENT_CASES.items()},
+}
+
 # the interrupted run directory: a small default run
 RUN_FILE_CASE: dict[str, Any] = dict(
+    defaults="0.4",
     phi=0.3,
     seed=9,
     name="golden-resume",
@@ -288,12 +320,14 @@ def main() -> None:
     print("platform:", json.dumps(info))
     Simulation(Config.build(**{**SMALL, "limits.max_steps": 10})).run()  # compile first
     cases: dict[str, Any] = {}
-    for old in CONFIGS.glob("*.toml"):
-        if old.stem not in CASES:
+    for old in CONFIGS.glob(f"{CURRENT_DEFAULTS}/*.toml"):
+        if f"{CURRENT_DEFAULTS}/{old.stem}" not in CASES:
             old.unlink()
     for name in CASES:
         path = CONFIGS / f"{name}.toml"
-        path.write_text(case_config(name).to_toml())
+        if name.startswith(f"{CURRENT_DEFAULTS}/"):
+            path.parent.mkdir(exist_ok=True)
+            path.write_text(case_config(name).to_toml())
         config = read_config(path)
         assert config == case_config(name), name
         cases[name], seconds = run_pins(config)
@@ -306,8 +340,11 @@ def main() -> None:
         )
 
     # the run directory: the whole run's steps, the interruption at half of them
+    # (0.4.0 made it; --run-dir makes it anew with the present code)
     whole, _ = run_pins(Config.build(**RUN_FILE_CASE))
-    stopped = make_run_dir(RUN_DIR, whole["steps"] // 2)
+    if "--run-dir" in sys.argv[1:]:
+        make_run_dir(RUN_DIR, whole["steps"] // 2)
+    stopped = json.loads(SUMMARIES.read_text())["resume"]["checkpoint_step"]
     with tempfile.TemporaryDirectory() as tmp:
         copy = unpack_run_dir(RUN_DIR, Path(tmp) / "run")
         run_h5 = copy / RUN_FILE
@@ -373,4 +410,4 @@ def _same(a: Any, b: Any) -> bool:
 
 
 if __name__ == "__main__":
-    sys.exit(add_keys() if sys.argv[1:] == ["--add-keys"] else main())
+    sys.exit(add_keys() if "--add-keys" in sys.argv[1:] else main())
