@@ -39,6 +39,10 @@ The candidate sets (each also holds the bead noise fixed in mm):
                 0.11 mm: the recommended set (not in the default --sets:
                 --sets start-bend). At 0.4 mm it is ``start`` itself, so the
                 fig11 and line parts run ``start`` (--recommended).
+  start-wf      start, and the deposit wedge_front (a moved node's beads go into
+                its wedge only as deep as its front, the spike-free deposit):
+                numerics.deposit; a candidate for the 0.5 default deposit
+                (--sets start-wf, --recommended start-wf).
 
 Each sweep rewrites the results.csv of its directory with its own runs:
 to print a table again, rerun the command that made it.
@@ -63,6 +67,7 @@ from frictional_fingers.sweep import read_results
 PAPER_DELTA = 0.4  # mm, the paper's node spacing
 NOISE_MM = "13.3333"  # 50 cells of the paper's grid (2/3 of 0.4 mm)
 START_MM = 1.6  # 4 delta of the paper: the end of the moved stretch at delta = 0.4 mm
+WEDGE_FRONT = "wedge_front"  # the spike-free deposit (numerics.deposit)
 
 SETS = {
     "cells": "lengths in nodes/cells (the 0.4 defaults), bead noise fixed in mm",
@@ -72,6 +77,8 @@ SETS = {
     # a probe, not a candidate: the move's bend of the threshold, about
     # A delta_move / (8 delta^2), held at its 0.4 mm value (delta_move ~ delta^2)
     "start-bend": "stretch_start_mm = 1.6, move_mm = 0.04 (delta / 0.4)^2",
+    # start with the spike-free deposit, for the 0.5 default deposit
+    "start-wf": "stretch_start_mm = 1.6, deposit = wedge_front",
 }
 CANDIDATES = ("cells", "start", "start-m7", "start-lnoise")
 RECOMMENDED = "start"  # at delta = 0.4 mm the same runs as start-bend
@@ -90,6 +97,8 @@ def settings(name: str, delta: float) -> list[str]:
         out.append(f"numerics.thickness_noise={PAPER_DELTA / delta:g}")
     elif name == "start-bend":
         out.append(f"numerics.move_mm={0.1 * PAPER_DELTA * (delta / PAPER_DELTA) ** 2:g}")
+    elif name == "start-wf":
+        out.append(f"numerics.deposit={WEDGE_FRONT}")
     elif name != "start":
         raise SystemExit(f"unknown set {name!r} (one of {', '.join(SETS)})")
     return out
@@ -335,7 +344,11 @@ def spike_share(run_dir: Path) -> tuple[float, float]:
 
 def part_spikes(run: Runner, args) -> None:
     """The spike measure of the convergence runs of each set and delta, and of a
-    sweep with the spike-free deposit (wedge_front) at 0.4 mm for comparison."""
+    sweep with the spike-free deposit (wedge_front) at 0.4 mm for comparison
+    (the recommended set's keys, its deposit once: start-wf has it already)."""
+    opts = settings(args.recommended, PAPER_DELTA)
+    if f"numerics.deposit={WEDGE_FRONT}" not in opts:
+        opts.append(f"numerics.deposit={WEDGE_FRONT}")
     run.sweep(
         "spikes-wedge_front-d0.4",
         [
@@ -343,13 +356,7 @@ def part_spikes(run: Runner, args) -> None:
             args.phi,
             "--seeds",
             str(args.seeds),
-            *sets_args(
-                [
-                    *settings(args.recommended, PAPER_DELTA),
-                    "numerics.deposit=wedge_front",
-                    "domain.edge_stop=front",
-                ]
-            ),
+            *sets_args([*opts, "domain.edge_stop=front"]),
         ],
     )
     if run.dry:
