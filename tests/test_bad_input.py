@@ -301,6 +301,18 @@ CASES = [
     ),
     ("set-odd", ["run", "--set", "numerics.segment_nodes=8"], ["segment_nodes", "odd"], None),
     ("set-unknown-preset", ["run", "--preset", "coarse"], ["--preset", "fine"], None),
+    (
+        "set-unknown-defaults",
+        ["run", "--set", "defaults=0.3"],
+        ["defaults", "'0.4'", "'0.5'"],
+        None,
+    ),
+    (
+        "set-both-noise-widths",
+        ["run", "--set", "noise.correlation_cells=30", "--set", "noise.correlation_mm=8"],
+        ["noise.correlation_cells = 30", "noise.correlation_mm = 8", "set one"],
+        None,
+    ),
     # a domain too large for memory, by the grid, the chain and the link stencil
     (
         "memory-grid",
