@@ -591,9 +591,10 @@ def fig11(sweep_dir: Path, out: Path | None) -> None:
     """Lambda against chi(phi) from a sweep, with the theory line and the fitted slope."""
     out = out or sweep_dir / "fig11.png"
     fit = _fig11(sweep_dir, out)
+    lo, hi = fit["fit_phi"]
     click.echo(
         f"fitted slope {fit['slope_cm']:.4f} ± {fit['slope_stderr_cm']:.4f} cm "
-        f"(theory {fit['theory_slope_cm']:.4f} cm, ratio "
+        f"over phi {lo:g}-{hi:g} (theory {fit['theory_slope_cm']:.4f} cm, ratio "
         f"{fit['slope_cm'] / fit['theory_slope_cm']:.3f}) -> {out}"
     )
 

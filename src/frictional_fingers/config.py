@@ -41,7 +41,7 @@ class ConfigError(ValueError):
     """An invalid configuration value; the message names the key and the range."""
 
 
-# the value of a cell-length key in 50 cells of the paper's grid (2/3 of 0.4 mm)
+# the bead noise's correlation, mm: 50 cells of the paper's grid (2/3 of 0.4 mm)
 PAPER_NOISE_CORRELATION_MM = 50 * 2.0 / 3.0 * 0.4
 
 # the defaults that changed from one version to the next, by the top-level key
