@@ -4,7 +4,7 @@ with the cost per step early and late in the run.
     python benchmarks/experiment_cell.py OUT_DIR [--phi 0.2,0.43] [--geometry nozzle,line,radial]
         [--seeds 0,1,2] [--set domain.end_nodes=pinned ...]
 
-Writes OUT_DIR/<geometry>-phi<phi>/ (run.h5, summary.json, pattern.png) and
+Writes OUT_DIR/<geometry>-phi<phi>/ (summary.json, pattern.png; no run file) and
 prints, per run, its pattern measures (Lambda, tips, pockets, air share, time at
 the default flux) and steps/s over the first and the last fifth of its steps.
 """
