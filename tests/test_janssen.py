@@ -2,16 +2,17 @@
 
 Central injections on 60 x 60 mm, sweep seeds 0-7, ending when the front
 first reaches a wall (``domain.edge_stop = "front"``, where Lambda is taken
-anyway); about 20 s with a warm numba cache. Each Janssen run is compared
+anyway); about 7 s with a warm numba cache. Each Janssen run is compared
 with the linear run of the same seed: the per-seed ratio
 Lambda(Janssen) / Lambda(linear), whose mean the theory predicts as
 characteristic_length(phi, janssen_mm=l) / characteristic_length(phi).
 
-Spreads measured over sweep seeds 0-15 (60 mm, phi = 0.3): Lambda's standard
-deviation 0.24 mm for the linear law (4.6 % of 5.26 mm), 0.21 mm at l = 1000 mm
-and 0.15 mm at l = 2 mm; the per-seed ratio's 0.020 at l = 1000 mm and 0.028 at
-l = 2 mm (0.021 and 0.025 over seeds 0-7), so its mean over 8 seeds has a
-standard error of 0.0071 and 0.0099.
+Spreads measured over sweep seeds 0-15 (60 mm, phi = 0.3, version 0.5.0):
+Lambda's standard deviation 0.31 mm for the linear law (5.9 % of 5.23 mm),
+0.27 mm at l = 1000 mm and 0.12 mm at l = 2 mm; the per-seed ratio's 0.038 at
+l = 1000 mm and 0.031 at l = 2 mm (0.051 and 0.017 over seeds 0-7), so its mean
+over 8 seeds has a standard error of 0.013 and 0.011 (0.0071 and 0.0099 under
+0.4.1, from which the first test's band is taken).
 """
 
 import numpy as np
@@ -52,8 +53,9 @@ def predicted_ratio(phi, janssen_mm):
 
 def test_a_long_janssen_length_is_the_linear_law(linear_03):
     """l = 1000 mm: sigma(L) = L (1 + L / 2000 + ...), the theory's ratio 0.99914. The
-    mean per-seed ratio must lie within 3 standard errors (3 x 0.020 / sqrt(8) = 0.021)
-    of it; measured 0.998 over seeds 0-7 (0.996 over 0-15)."""
+    mean per-seed ratio must lie within 3 x 0.020 / sqrt(8) = 0.021 of it: 3 standard
+    errors of 0.4.1's spread, 1.7 of 0.5.0's (0.038). Measured 1.0095 over seeds 0-7
+    (1.0096 over 0-15; 0.4.1: 0.998)."""
     ratio = float(np.mean(lambdas(0.3, 1000.0) / linear_03))
     assert predicted_ratio(0.3, 1000.0) == pytest.approx(0.99914, abs=1e-5)
     assert abs(ratio - predicted_ratio(0.3, 1000.0)) < 3 * 0.020 / np.sqrt(SEEDS), ratio
@@ -63,8 +65,8 @@ def test_a_janssen_length_near_the_side_front_narrows_the_fingers_as_predicted(l
     """l = 2 mm at phi = 0.3, comparable to the side front (L_s = 2.29 mm linear, 1.66 mm
     Janssen): the theory predicts Lambda 27.4 % down (5.34 -> 3.88 mm). The measured
     change must have that sign and lie within 15 % of it: a band of 0.041 on the ratio,
-    4.2 standard errors (0.0099). Measured: ratio 0.729 over seeds 0-7, a change of
-    -27.1 % (1 % of the prediction off; -27.8 % over seeds 0-15)."""
+    3.7 standard errors (0.011). Measured (version 0.5.0): ratio 0.752 over seeds 0-7,
+    a change of -24.8 % (9 % of the prediction off; -26.5 % over seeds 0-15)."""
     predicted = predicted_ratio(0.3, 2.0) - 1.0
     assert predicted == pytest.approx(-0.274, abs=1e-3)
     change = float(np.mean(lambdas(0.3, 2.0) / linear_03)) - 1.0
@@ -74,17 +76,17 @@ def test_a_janssen_length_near_the_side_front_narrows_the_fingers_as_predicted(l
 
 @pytest.mark.xfail(
     strict=True,
-    reason="phi = 0.5: measured change -23 %, predicted -34 % "
+    reason="phi = 0.5: measured change -24 %, predicted -34 % "
     "(docs/janssen.md): the linear runs' sides are capped by L_max = Lambda",
 )
 def test_the_predicted_change_at_phi_05():
-    """l = 2 mm at phi = 0.5: predicted -34.0 % (3.25 -> 2.15 mm), measured -23.1 %
-    (ratio 0.769 over seeds 0-7, per-seed standard deviation 0.028): 32 % of the
-    prediction off, 11 standard errors, so the 15 % band fails. The Janssen runs
-    match their theory (2.23 mm, 1.04 of it); the linear ones are 0.89 of theirs: at
-    phi = 0.5 the side's front L_s = Lambda equals the link range L_max = Lambda, which
-    cuts the linear law's side fronts short (with L_max = 1.5 Lambda they reach 0.97
-    and the change is -29.6 %)."""
+    """l = 2 mm at phi = 0.5: predicted -34.0 % (3.25 -> 2.15 mm), measured -23.7 %
+    (version 0.5.0: ratio 0.763 over seeds 0-7, per-seed standard deviation 0.029):
+    30 % of the prediction off, 10 standard errors, so the 15 % band fails. The Janssen
+    runs match their theory (2.23 mm, 1.04 of it); the linear ones are 0.90 of theirs:
+    at phi = 0.5 the side's front L_s = Lambda equals the link range L_max = Lambda,
+    which cuts the linear law's side fronts short (with L_max = 1.5 Lambda they reach
+    0.97 and the change is -30.1 %)."""
     predicted = predicted_ratio(0.5, 2.0) - 1.0
     change = float(np.mean(lambdas(0.5, 2.0) / lambdas(0.5))) - 1.0
     assert change < 0
