@@ -142,11 +142,12 @@ def test_the_criterion_is_a_few_degrees():
 
 # line drainage at phi = 0.3 on 70 x 70 mm, the air moving downhill in a vertical cell
 # (tilt 90 deg: G = 0.667, 16 times the criterion G_c(0.3) = 0.043) against the flat cell.
-# Measured over seeds 1-8 (version 0.4.1, docs/tilt.md): anisotropy 0.142 +- 0.042 (sd)
-# flat, 0.300 +- 0.038 tilted; orientation 84-93 deg tilted (13-170 deg flat). With four
+# Measured over seeds 1-8 (version 0.5.0, docs/tilt.md): anisotropy 0.130 +- 0.048 (sd)
+# flat, 0.295 +- 0.041 tilted; orientation 85-90 deg tilted (8-170 deg flat). With four
 # seeds each the difference of the means has a standard error of
-# sqrt(0.042^2 / 4 + 0.038^2 / 4) = 0.028: the margin is 3 of them; seeds 1-4 measure
-# 0.162 flat and 0.292 tilted, a difference of 0.130.
+# sqrt(0.048^2 / 4 + 0.041^2 / 4) = 0.032: the margin, 3 standard errors under 0.4.1
+# (0.028), is 2.7 of them; seeds 1-4 measure 0.142 flat and 0.282 tilted, a difference
+# of 0.140.
 ALIGN_CELL = {
     "domain.geometry": "line",
     "domain.width_mm": 70.0,
