@@ -53,12 +53,12 @@ def predicted_ratio(phi, janssen_mm):
 
 def test_a_long_janssen_length_is_the_linear_law(linear_03):
     """l = 1000 mm: sigma(L) = L (1 + L / 2000 + ...), the theory's ratio 0.99914. The
-    mean per-seed ratio must lie within 3 x 0.020 / sqrt(8) = 0.021 of it: 3 standard
-    errors of 0.4.1's spread, 1.7 of 0.5.0's (0.038). Measured 1.0095 over seeds 0-7
-    (1.0096 over 0-15; 0.4.1: 0.998)."""
+    mean per-seed ratio must lie within 3 x 0.038 / sqrt(8) = 0.040 of it: 3 standard
+    errors of the per-seed spread of the ratio (0.038 over seeds 0-15, version 0.5.0).
+    Measured 1.0095 over seeds 0-7 (1.0096 over 0-15)."""
     ratio = float(np.mean(lambdas(0.3, 1000.0) / linear_03))
     assert predicted_ratio(0.3, 1000.0) == pytest.approx(0.99914, abs=1e-5)
-    assert abs(ratio - predicted_ratio(0.3, 1000.0)) < 3 * 0.020 / np.sqrt(SEEDS), ratio
+    assert abs(ratio - predicted_ratio(0.3, 1000.0)) < 3 * 0.038 / np.sqrt(SEEDS), ratio
 
 
 def test_a_janssen_length_near_the_side_front_narrows_the_fingers_as_predicted(linear_03):
