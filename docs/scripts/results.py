@@ -209,6 +209,7 @@ SPECS: tuple[Spec, ...] = (
         ),
         ("label", "int", "pm", "pm", "pm", "dpct", "dpct", "num3"),
         _phi_rows(CONVERGENCE_PHIS),
+        ("The largest change of a halving is {dpct}, at φ = {num}.",),
     ),
     Spec(
         "experiment",
@@ -692,6 +693,7 @@ def measure_convergence(q: Runner) -> Tables:
     )
     rows = read_rows(d)
     table = []
+    largest = (0.0, CONVERGENCE_PHIS[0])
     for phi in CONVERGENCE_PHIS:
         lams: dict[float, list[float]] = {}
         tips: dict[float, list[float]] = {}
@@ -700,6 +702,9 @@ def measure_convergence(q: Runner) -> Tables:
             lams.setdefault(spacing, []).append(float(r["lambda_mm"]))
             tips.setdefault(spacing, []).append(float(r["finger_tips"]))
         means = [statistics.mean(lams[s]) for s in CONVERGENCE_SPACINGS]
+        for a, b in zip(means, means[1:]):
+            if abs(b / a - 1) > abs(largest[0]):
+                largest = (b / a - 1, phi)
         std = lambda v: statistics.stdev(v) if len(v) > 1 else 0.0  # noqa: E731
         table.append(
             [
@@ -710,7 +715,10 @@ def measure_convergence(q: Runner) -> Tables:
                 " / ".join(f"{statistics.mean(tips[s]):.1f}" for s in CONVERGENCE_SPACINGS),
             ]
         )
-    return {"convergence": (table, [], commands)}
+    note = format_note(
+        SPEC["convergence"].notes[0], f"{100 * largest[0]:+.2f} %", f"{largest[1]:g}"
+    )
+    return {"convergence": (table, [note], commands)}
 
 
 def measure_experiment(q: Runner) -> Tables:
