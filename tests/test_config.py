@@ -214,6 +214,10 @@ def test_the_bead_noise_width_is_given_by_one_key():
         Config.build().replace(**{"noise.correlation_cells": 30})
     with pytest.raises(ConfigError, match="defaults = '0.3'"):
         Config.build(defaults="0.3")
+    # both unset is neither given: the version's default, in either version
+    unset = {"noise.correlation_cells": None, "noise.correlation_mm": None}
+    assert Config.build(**unset).noise_cells == 50
+    assert Config.build(defaults="0.4", **unset).noise == Config.build(defaults="0.4").noise
 
 
 def test_presets_sit_between_the_file_and_the_overrides():

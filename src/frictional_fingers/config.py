@@ -453,18 +453,17 @@ class Config(_Section):
         if not isinstance(noise, dict) or not isinstance(data.setdefault("numerics", {}), dict):
             return data
         cells, mm = noise.get("correlation_cells"), noise.get("correlation_mm")
-        if version != UNVERSIONED_DEFAULTS:  # 0.4 kept both, correlation_mm winning
+        if cells is None and mm is None:  # neither given: the version's default
+            noise.pop("correlation_cells", None)
+            noise.pop("correlation_mm", None)
+        elif version != UNVERSIONED_DEFAULTS:  # 0.4 kept both, correlation_mm winning
             if cells is not None and mm is not None:
                 raise ValueError(
                     f"noise.correlation_cells = {cells!r} and noise.correlation_mm = {mm!r}: "
                     "set one of them (the other unset)"
                 )
-            if cells is None and mm is None:  # neither given: the version's default
-                noise.pop("correlation_cells", None)
-                noise.pop("correlation_mm", None)
-            else:
-                noise.setdefault("correlation_cells", None)
-                noise.setdefault("correlation_mm", None)
+            noise.setdefault("correlation_cells", None)
+            noise.setdefault("correlation_mm", None)
         for key, value in VERSION_DEFAULTS[version].items():
             section, name = key.split(".")
             data[section].setdefault(name, value)
@@ -522,9 +521,10 @@ class Config(_Section):
     @property
     def noise_cells(self) -> int:
         """Coarse-lattice spacing of the bead noise, grid cells."""
-        if self.noise.correlation_mm is None:
-            return int(self.noise.correlation_cells or 0)
-        return int(round(self.noise.correlation_mm / self.numerics.grid_mm))
+        if self.noise.correlation_mm is not None:
+            return int(round(self.noise.correlation_mm / self.numerics.grid_mm))
+        assert self.noise.correlation_cells is not None  # _version_defaults sets one
+        return self.noise.correlation_cells
 
     @property
     def max_thickness(self) -> float:
