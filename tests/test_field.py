@@ -644,7 +644,9 @@ def test_add_beads_capacity_and_mass(conc, air, mass):
     f0 = flags[0, 1]
     before = c[0, 1] * (1.0 - a[0, 1])
     cap = (1.0 - conc) * (1.0 - air)
-    rest = add_beads(c, a, flags, 1, mass)
+    touched = np.zeros(1, np.uint8)
+    rest = add_beads(c, a, flags, touched, 1, mass)
+    assert touched[0] == 1  # cell 1's run, for the next snapshot to compare
     after = c[0, 1] * (1.0 - a[0, 1])
     assert c[0, 0] == 0.2 and a[0, 1] == air and flags[0, 0] == 0  # nothing else touched
     assert 0.0 <= rest <= mass
@@ -666,11 +668,12 @@ def test_add_beads_fills_in_steps():
     conc = np.array([0.4])
     air = np.array([0.5])
     flags = np.zeros(1, np.uint8)
-    assert add_beads(conc, air, flags, 0, 0.1) == 0.0
+    touched = np.zeros(1, np.uint8)
+    assert add_beads(conc, air, flags, touched, 0, 0.1) == 0.0
     assert conc[0] == pytest.approx(0.6) and flags[0] == 0
-    rest = add_beads(conc, air, flags, 0, 1.0)  # capacity left 0.4 * 0.5 = 0.2
+    rest = add_beads(conc, air, flags, touched, 0, 1.0)  # capacity left 0.4 * 0.5 = 0.2
     assert conc[0] == 1.0 and rest == pytest.approx(0.8) and flags[0] == COMPACT
-    assert add_beads(conc, air, flags, 0, 0.3) == 0.3  # a full cell takes nothing
+    assert add_beads(conc, air, flags, touched, 0, 0.3) == 0.3  # a full cell takes nothing
 
 
 def test_bead_mass():

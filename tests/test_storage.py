@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import processes
-from frictional_fingers import Config, RunFileError, Simulation, __version__, open_run
+from frictional_fingers import Config, RunFileError, Simulation, __version__, open_run, storage
 from frictional_fingers.kernels.field import FULL
 from frictional_fingers.kernels.state import SERIES
 from frictional_fingers.runner import resume_directory, run_to_directory
@@ -469,3 +469,27 @@ def test_a_snapshot_stores_only_what_changed_since_the_one_before(finished):
         cells = f["reference_concentration"].size
         assert len(counts) == n and counts.sum() == f["snapshots"]["cells"].shape[0]
     assert max(counts[1:]) < 0.2 * cells
+
+
+@pytest.mark.parametrize("deposit", ["wedge", "link"])
+def test_snapshots_compare_only_touched_cells_and_miss_none(tmp_path, monkeypatch, deposit):
+    """A snapshot compares only the cells of runs a kernel touched since the
+    last one (``State.touched``); the tables are those of comparing every
+    cell of the window each time (every run marked before each snapshot)."""
+    config = small(**{"numerics.deposit": deposit, "output.snapshot_every_air_mm2": 4.0})
+    run_to_directory(config, tmp_path / "touched")
+    delta = storage._delta
+
+    def every_cell(sim, *args):
+        sim.kernel_state.touched[:] = 1
+        return delta(sim, *args)
+
+    monkeypatch.setattr(storage, "_delta", every_cell)
+    run_to_directory(config, tmp_path / "every")
+    with (
+        h5py.File(tmp_path / "touched" / "run.h5") as a,
+        h5py.File(tmp_path / "every" / "run.h5") as b,
+    ):
+        assert a["snapshots/index"].shape[0] > 20
+        for name in ("index", "cells", "chain"):
+            np.testing.assert_array_equal(a["snapshots"][name][()], b["snapshots"][name][()])

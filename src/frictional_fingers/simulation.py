@@ -216,7 +216,7 @@ class Simulation:
         st.counters[S.C_FREE] = n_free
         self._st = st._replace(
             node_float=nf, node_int=ni, heap=heap, free=free, held=np.zeros(nf.shape[0], np.int64)
-        )
+        )  # the other scratch (touched among it) carries over
 
     # -- inspection --------------------------------------------------------
     @property
@@ -264,12 +264,17 @@ class Simulation:
     @property
     def chain_xy(self) -> np.ndarray:
         """Node coordinates in chain order, shape (N, 2), mm."""
-        return self._st.node_float[self.node_ids][:, [X, Y]].copy()
+        return self._st.node_float[self.node_ids[:, None], [X, Y]]
 
     @property
     def node_state(self) -> np.ndarray:
         """Per node in chain order: 1 mobile, 2 stagnant."""
-        return self._st.node_int[self.node_ids, STATE].copy()
+        return self._st.node_int[self.node_ids, STATE]
+
+    def chain_nodes(self) -> tuple[np.ndarray, np.ndarray]:
+        """:attr:`chain_xy` and :attr:`node_state` together (the chain ordered once)."""
+        ids = self.node_ids
+        return self._st.node_float[ids[:, None], [X, Y]], self._st.node_int[ids, STATE]
 
     @property
     def thresholds(self) -> np.ndarray:

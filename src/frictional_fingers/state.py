@@ -39,7 +39,8 @@ def kernel_state(arrays: dict[str, np.ndarray]) -> State:
     The arrays are used as they are, not copied.
     """
     capacity = arrays["node_float"].shape[0]
-    return State._make([*(arrays[name] for name in S.STORED), *S.scratch(capacity)])
+    cells = arrays["concentration"].size
+    return State._make([*(arrays[name] for name in S.STORED), *S.scratch(capacity, cells)])
 
 
 def float_params(config: Config) -> np.ndarray:

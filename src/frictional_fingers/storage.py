@@ -66,7 +66,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from . import __version__
+from . import __version__, chunked
 from .config import Config, ConfigError
 from .kernels import state as S
 from .kernels.field import FULL, stored_changes
@@ -156,7 +156,7 @@ class Snapshot:
 
 
 # the compression of the arrays a run file stores (lossless)
-COMPRESSION = {"compression": "gzip", "compression_opts": 1, "shuffle": True}
+COMPRESSION = chunked.FILTERS
 # a snapshot's records: its chain's nodes, and the cells that changed since the one before
 CHAIN_RECORD = np.dtype([("x", "<f8"), ("y", "<f8"), ("state", "i1")])
 CELL_RECORD = np.dtype([("cell", "<u4"), ("change", "<f4"), ("air", "<f4"), ("compact", "u1")])
@@ -252,14 +252,21 @@ def _delta(
         np.empty(size, np.uint8),
     )
     n = stored_changes(
-        sim.concentration, sim.air_fraction, reference, np.array(window, np.int64), tuple(last), out
+        sim.concentration,
+        sim.air_fraction,
+        reference,
+        np.array(window, np.int64),
+        sim.kernel_state.touched,
+        tuple(last),
+        out,
     )
+    xy, state = sim.chain_nodes()
     return _Pending(
         sim.steps,
         sim.air_area_mm2,
         sim.time_s,
-        sim.chain_xy,
-        sim.node_state,
+        xy,
+        state,
         *(column[:n].copy() for column in out),
     )
 
@@ -289,6 +296,7 @@ class RunWriter:
             self._last = open_run(self.path).stored_fields(-1)
             ny, nx = sim.concentration.shape
             self._window = (0, ny, 0, nx)
+            sim.kernel_state.touched[:] = 1  # every cell compared with it
         # the cells that can differ now or could in the snapshot before
         j0, j1, i0, i1 = self._window
         self._window = window
@@ -326,8 +334,9 @@ class RunWriter:
             )
         f.create_group("snapshots")
         self._reference = sim.concentration.copy()
-        f.create_dataset("reference_concentration", data=self._reference, **COMPRESSION)
+        chunked.create(f, "reference_concentration", self._reference)
         self._last = StoredFields.before_any(self._reference)
+        sim.kernel_state.touched[:] = 1  # every cell compared with it
         snaps = [self.snapshot(sim)] if first_snapshot else []
         self._fill(f, sim, snaps, schedule, None)
 
@@ -381,7 +390,7 @@ class RunWriter:
         columns["mobile_nodes"] = columns["nodes"] - columns["stagnant_nodes"]
         for name in S.SERIES + DERIVED:
             g[name].resize((series.shape[0],))
-            g[name][done:] = columns[name][done:]
+            chunked.write_rows(g[name], done, columns[name][done:])
         if snapshots:
             _append_snapshots(f["snapshots"], snapshots)
         if summary is None:
@@ -471,14 +480,6 @@ def _checksum(value: np.ndarray) -> int:
     return zlib.crc32(np.ascontiguousarray(value).tobytes())
 
 
-def _append(table, rows: np.ndarray) -> int:
-    """Append ``rows`` to the 1-D resizable dataset ``table``; the first new row."""
-    start = table.shape[0]
-    table.resize((start + len(rows),))
-    table[start:] = rows
-    return start
-
-
 def _append_snapshots(snaps, pending: list[_Pending]) -> None:
     """Append snapshots to the group's three tables (made on first use)."""
     if "index" not in snaps:
@@ -510,9 +511,9 @@ def _append_snapshots(snaps, pending: list[_Pending]) -> None:
         row["chain_start"], row["chain_count"] = chain0 + a, n
         row["cells_start"], row["cells_count"] = cells0 + b, m
         a, b = a + n, b + m
-    _append(snaps["chain"], chains)
-    _append(snaps["cells"], cells)
-    _append(snaps["index"], index)
+    chunked.append(snaps["chain"], chains)
+    chunked.append(snaps["cells"], cells)
+    chunked.append(snaps["index"], index)
 
 
 def _v1_groups(snaps) -> list[str]:
@@ -609,9 +610,7 @@ def _copy_cut(source, target, rows: dict[str, int], name: str) -> None:
         if n is None:
             source.copy(data, target, name=child)
             continue
-        target.create_dataset(
-            child, data=data[:n], maxshape=(None,), chunks=data.chunks, **COMPRESSION
-        )
+        chunked.create(target, child, data[:n], chunks=data.chunks, maxshape=(None,))
 
 
 def _rotate(f) -> None:
@@ -670,8 +669,7 @@ def _copy_compressed(source, target) -> None:
     arrays compressed (losslessly)."""
     target.attrs.update(source.attrs)
     for name, data in source.items():
-        value = data[()]
-        target.create_dataset(name, data=value, **(COMPRESSION if value.size else {}))
+        chunked.create(target, name, data[()])
 
 
 def _replace(tmp: Path, path: Path) -> None:

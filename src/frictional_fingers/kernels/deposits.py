@@ -28,6 +28,7 @@ from .state import (
     P_STRETCH_START,
     TO_LINK,
     TO_WEDGE_FRONT,
+    TOUCH_SHIFT,
     W_DAREA,
     WI_CELLS,
 )
@@ -69,7 +70,7 @@ def deposit(st, nodes, masses, n):
             while m > 0.0 and ni[node, STATE] == MOBILE:
                 if not link_is_current(st, node) and not search_link(st, node):
                     break
-                m = add_beads(conc, air, flags, ni[node, LINK], m)
+                m = add_beads(conc, air, flags, st.touched, ni[node, LINK], m)
             rest += m
             if sweep == 1 and rest == 0.0:
                 return
@@ -80,7 +81,7 @@ def deposit(st, nodes, masses, n):
             cell = find_any_cell(nf[node, X], nf[node, Y], flags, prm[P_GRID], conc, air, False)
             if cell < 0:
                 return
-            rest = add_beads(conc, air, flags, cell, rest)
+            rest = add_beads(conc, air, flags, st.touched, cell, rest)
 
 
 @njit(cache=True, inline="always")
@@ -178,7 +179,7 @@ def _deposit_in_wedge(st, node, m):
         d = np.sqrt(vx * vx + vy * vy)
         if d > lmax or vx * ux + vy * uy < d * cos_half:
             continue
-        m = add_beads(conc, air, flags, j * nx + i, m)
+        m = add_beads(conc, air, flags, st.touched, j * nx + i, m)
         if m <= 0.0:
             return 0.0
     return m
@@ -307,6 +308,7 @@ def take_swept_beads(st, cells, dareas, count, wx, wy, first, n_new, masses):
         elif dareas[k] < 0.0:
             needed -= conc.flat[cell] * dareas[k]
         air.flat[cell] = new
+        st.touched[cell >> TOUCH_SHIFT] = 1
         if new >= 0.5:
             flags.flat[cell] |= AIR
     if needed <= 0.0:
@@ -341,7 +343,7 @@ def withdraw(st, nodes, n, mass):
             not link_is_current(st, node) and not search_link(st, node)
         ):
             continue
-        mass = _take_beads(conc, air, ni[node, LINK], mass)
+        mass = _take_beads(conc, air, st.touched, ni[node, LINK], mass)
     if mass > 0.0:
         cnt[C_FALLBACK] += 1
         x, y, dg = nf[nodes[0], X], nf[nodes[0], Y], st.params[P_GRID]
@@ -349,13 +351,14 @@ def withdraw(st, nodes, n, mass):
             cell = find_any_cell(x, y, st.flags, dg, conc, air, True)
             if cell < 0:
                 break
-            mass = _take_beads(conc, air, cell, mass)
+            mass = _take_beads(conc, air, st.touched, cell, mass)
     return mass
 
 
 @njit(cache=True, inline="always")
-def _take_beads(conc, air, cell, mass):
+def _take_beads(conc, air, touched, cell, mass):
     """Take up to ``mass`` (cell-area units) of beads from ``cell``; the rest."""
+    touched[cell >> TOUCH_SHIFT] = 1
     have = conc.flat[cell] * (1.0 - air.flat[cell])
     take = min(have, mass)
     conc.flat[cell] = (have - take) / (1.0 - air.flat[cell])

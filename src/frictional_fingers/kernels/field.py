@@ -26,6 +26,7 @@ from numba import njit
 from scipy.interpolate import RectBivariateSpline
 
 from .jit import kernel
+from .state import TOUCH_SHIFT
 
 FULL = 1.0 - 1e-9  # a cell with conc >= FULL is compact: not a link
 AIR_MASK_FRACTION = 0.5  # a cell becomes "inside the air" at this air fraction
@@ -496,8 +497,9 @@ def find_any_cell(px, py, flags, dg, conc, air, with_beads):
 
 
 @kernel
-def add_beads(conc, air, flags, flat, mass):
+def add_beads(conc, air, flags, touched, flat, mass):
     """Put up to ``mass`` (cell-area units) into cell ``flat``; return the rest."""
+    touched[flat >> TOUCH_SHIFT] = 1
     free = 1.0 - air.flat[flat]
     cap = (1.0 - conc.flat[flat]) * free
     if mass >= cap:
@@ -523,7 +525,7 @@ def bead_mass(conc: np.ndarray, air: np.ndarray, dg: float) -> float:
 
 
 @njit(cache=True)
-def stored_changes(conc, air, reference, window, last, out):
+def stored_changes(conc, air, reference, window, touched, last, out):
     """The cells of ``window`` (j0, j1, i0, i1) whose fields as a snapshot
     stores them changed since the snapshot before.
 
@@ -533,6 +535,9 @@ def stored_changes(conc, air, reference, window, last, out):
     fields of the snapshot before (change, air, compact: full-grid arrays) and
     is updated in place; ``out`` (cells uint32, change, air, compact) receives
     the changed cells in row-major order. Returns their count.
+
+    Only the cells of runs set in ``touched`` (see kernels.state.TOUCH_SHIFT)
+    can have changed; a run wholly inside the window is cleared once compared.
     """
     last_change, last_air, last_compact = last
     cells, changes, airs, compacts = out
@@ -540,13 +545,36 @@ def stored_changes(conc, air, reference, window, last, out):
     j0, j1, i0, i1 = window
     n = 0
     for j in range(j0, j1):
-        for i in range(i0, i1):
-            a = np.float32(air[j, i])
-            f = reference[j, i] if a >= 1.0 else conc[j, i]
-            c = np.float32(f - reference[j, i])
-            k = np.uint8(1) if f >= FULL else np.uint8(0)
-            if c != last_change[j, i] or a != last_air[j, i] or k != last_compact[j, i]:
-                last_change[j, i], last_air[j, i], last_compact[j, i] = c, a, k
-                cells[n], changes[n], airs[n], compacts[n] = j * nx + i, c, a, k
-                n += 1
+        lo, hi = j * nx + i0, j * nx + i1
+        for run in range(lo >> TOUCH_SHIFT, ((hi - 1) >> TOUCH_SHIFT) + 1 if hi > lo else 0):
+            if not touched[run]:
+                continue
+            start = max(run << TOUCH_SHIFT, lo)
+            for flat in range(start, min((run + 1) << TOUCH_SHIFT, hi)):
+                i = flat - j * nx
+                a = np.float32(air[j, i])
+                f = reference[j, i] if a >= 1.0 else conc[j, i]
+                c = np.float32(f - reference[j, i])
+                k = np.uint8(1) if f >= FULL else np.uint8(0)
+                if c != last_change[j, i] or a != last_air[j, i] or k != last_compact[j, i]:
+                    last_change[j, i], last_air[j, i], last_compact[j, i] = c, a, k
+                    cells[n], changes[n], airs[n], compacts[n] = flat, c, a, k
+                    n += 1
+    _clear_compared(touched, nx, window)
     return n
+
+
+@njit(cache=True)
+def _clear_compared(touched, nx, window):
+    """Clear the runs of ``touched`` that lie wholly inside ``window``: rows
+    j0:j1 as one stretch of flat indices when the window spans the grid's
+    width, else row by row."""
+    j0, j1, i0, i1 = window
+    if j1 <= j0 or i1 <= i0:
+        return
+    whole = i0 == 0 and i1 == nx
+    for j in range(j0, j0 + 1 if whole else j1):
+        lo = j * nx + i0
+        hi = (j1 - 1) * nx + i1 if whole else j * nx + i1
+        for run in range((lo + (1 << TOUCH_SHIFT) - 1) >> TOUCH_SHIFT, hi >> TOUCH_SHIFT):
+            touched[run] = 0

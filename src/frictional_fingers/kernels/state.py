@@ -42,10 +42,15 @@ class State(NamedTuple):
     scratch_f: np.ndarray  # (N_WS, WS_WIDTH) float64 scratch rows, slots W_*
     scratch_i: np.ndarray  # (N_WI, WS_WIDTH) int64 scratch rows, slots WI_*
     held: np.ndarray  # (capacity,) int64 scratch: the nodes a pick takes off the queue
+    touched: np.ndarray  # (ny nx >> TOUCH_SHIFT + 1,) uint8 scratch: see TOUCH_SHIFT
 
 
 # the scratch arrays, made fresh for a state (not stored)
-SCRATCH = ("scratch_f", "scratch_i", "held")
+SCRATCH = ("scratch_f", "scratch_i", "held", "touched")
+# touched[flat >> TOUCH_SHIFT] is set when the concentration or air of the cell of flat
+# index flat changes; a snapshot compares only the cells of runs set since its last scan
+# (field.stored_changes clears them). A fresh state has every run set.
+TOUCH_SHIFT = 6
 # the arrays a checkpoint stores: all but the scratch
 STORED = tuple(name for name in State._fields if name not in SCRATCH)
 
@@ -184,11 +189,12 @@ WI_SEG, WI_CELLS, WI_IDS, WI_MOVING = 0, 1, 2, 3
 BOUNDARY = 2
 
 
-def scratch(capacity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Fresh scratch arrays (scratch_f, scratch_i, held) for a state of
-    ``capacity`` nodes."""
+def scratch(capacity: int, cells: int) -> tuple[np.ndarray, ...]:
+    """Fresh scratch arrays (scratch_f, scratch_i, held, touched) for a state of
+    ``capacity`` nodes on a grid of ``cells`` cells."""
     return (
         np.zeros((N_WS, WS_WIDTH)),
         np.zeros((N_WI, WS_WIDTH), np.int64),
         np.zeros(capacity, np.int64),
+        np.ones((cells >> TOUCH_SHIFT) + 1, np.uint8),
     )
