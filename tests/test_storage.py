@@ -493,3 +493,15 @@ def test_snapshots_compare_only_touched_cells_and_miss_none(tmp_path, monkeypatc
         assert a["snapshots/index"].shape[0] > 20
         for name in ("index", "cells", "chain"):
             np.testing.assert_array_equal(a["snapshots"][name][()], b["snapshots"][name][()])
+
+
+@pytest.mark.parametrize("geometry", ["radial", "line"])
+def test_the_chain_read_in_one_walk_is_the_chain(geometry):
+    """``Simulation.chain_nodes`` (what a snapshot stores) against the chain
+    ordered by ids, for a closed and an open chain."""
+    sim = Simulation(small(**{"domain.geometry": geometry, "limits.max_steps": 3000}))
+    sim.run()
+    xy, state = sim.chain_nodes()
+    ids = sim.node_ids
+    np.testing.assert_array_equal(xy, sim.kernel_state.node_float[ids][:, :2])
+    np.testing.assert_array_equal(state, sim.node_state)

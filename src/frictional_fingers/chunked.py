@@ -15,6 +15,7 @@ import itertools
 import math
 
 import numpy as np
+from numba import njit
 
 try:  # a zlib stream either way
     from isal.isal_zlib import compress as _deflate
@@ -30,7 +31,18 @@ def chunk_bytes(block: np.ndarray) -> bytes:
     """One chunk as the shuffle and deflate filters store it: the k-th bytes of
     every element together, for each k, then deflated."""
     raw = np.ascontiguousarray(block).view(np.uint8).reshape(block.size, block.dtype.itemsize)
-    return _deflate(np.ascontiguousarray(raw.T).tobytes(), LEVEL)
+    out = np.empty(raw.size, np.uint8)
+    _shuffle(raw, out)
+    return _deflate(out, LEVEL)
+
+
+@njit(cache=True)
+def _shuffle(raw, out):
+    """HDF5's shuffle of the (elements, bytes) array ``raw`` into ``out``."""
+    n, width = raw.shape
+    for b in range(width):
+        for i in range(n):
+            out[b * n + i] = raw[i, b]
 
 
 def create(group, name: str, data: np.ndarray, chunks=True, maxshape=None):

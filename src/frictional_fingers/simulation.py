@@ -273,8 +273,9 @@ class Simulation:
 
     def chain_nodes(self) -> tuple[np.ndarray, np.ndarray]:
         """:attr:`chain_xy` and :attr:`node_state` together (the chain ordered once)."""
-        ids = self.node_ids
-        return self._st.node_float[ids[:, None], [X, Y]], self._st.node_int[ids, STATE]
+        st = self._st
+        head, n = int(st.counters[S.C_HEAD]), int(st.counters[S.C_NODES])
+        return chain.chain_nodes(st.node_float, st.node_int, head, n)
 
     @property
     def thresholds(self) -> np.ndarray:

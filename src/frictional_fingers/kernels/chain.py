@@ -77,6 +77,23 @@ def chain_order(ni, head):
     return ids
 
 
+@njit(cache=True)
+def chain_nodes(nf, ni, head, n):
+    """Positions (n, 2) and states (n,) of the ``n`` nodes of the chain in
+    chain order from ``head`` (as :func:`chain_order`), in one walk along it."""
+    xy = np.empty((n, 2))
+    state = np.empty(n, ni.dtype)
+    node = head
+    for k in range(n):
+        xy[k, 0] = nf[node, X]
+        xy[k, 1] = nf[node, Y]
+        state[k] = ni[node, STATE]
+        node = ni[node, NEXT]
+    if node != head and node >= 0:  # an open chain's last node has no next
+        raise ValueError("the chain does not hold the counted number of nodes")
+    return xy, state
+
+
 # --------------------------------------------------------------------------
 # indexed min-heap on nf[:, KEY]
 
