@@ -7,12 +7,19 @@ faster than zlib at the same ratio; zlib where it is not installed), and
 written with HDF5's direct chunk write, which bypasses HDF5's own, slower
 filter pipeline. A chunk only partly filled by an append goes through that
 pipeline, and is written again whole once the rows after it fill it.
+
+An :class:`Appender` collects rows for a table while a run goes on and
+compresses each chunk they fill in a background thread (the shuffle, ISA-L
+and zlib release the GIL, and so does the run loop), so that writing them
+later costs the run little more than the direct writes.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+import os
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 from numba import njit
@@ -36,7 +43,7 @@ def chunk_bytes(block: np.ndarray) -> bytes:
     return _deflate(out, LEVEL)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _shuffle(raw, out):
     """HDF5's shuffle of the (elements, bytes) array ``raw`` into ``out``."""
     n, width = raw.shape
@@ -98,3 +105,67 @@ def _write_whole_chunks(dset, data: np.ndarray, origin: tuple[int, ...]) -> None
             block = full
         offset = tuple(o + a for o, a in zip(origin, lo))
         dset.id.write_direct_chunk(offset, chunk_bytes(block))
+
+
+_pool: tuple[int, ThreadPoolExecutor] | None = None
+
+
+def _background() -> ThreadPoolExecutor:
+    """The process's compression thread (a new one in a forked child, which has none)."""
+    global _pool
+    if _pool is None or _pool[0] != os.getpid():
+        _pool = (os.getpid(), ThreadPoolExecutor(1, thread_name_prefix="deflate"))
+    return _pool[1]
+
+
+class Appender:
+    """Rows bound for the end of a 1-D compressed dataset with chunks of
+    ``chunk`` rows that holds ``rows`` rows now. Each chunk the rows fill
+    whole is compressed in a background thread as soon as it is full;
+    :meth:`flush` writes them all."""
+
+    def __init__(self, rows: int, chunk: int, dtype: np.dtype):
+        self.chunk = chunk
+        self.base = rows  # the dataset row of the buffer's first row
+        self.count = 0  # rows in the buffer
+        self.buffer = np.empty(4 * chunk, dtype)
+        self.next = -(-rows // chunk) * chunk  # the first row of the next chunk to fill whole
+        self.ready: list[tuple[int, Future[bytes]]] = []
+
+    @property
+    def rows(self) -> int:
+        """The rows the dataset holds once flushed."""
+        return self.base + self.count
+
+    def add(self, rows: np.ndarray) -> int:
+        """Add ``rows``; returns the dataset row of the first of them."""
+        first, end = self.rows, self.count + len(rows)
+        if end > len(self.buffer):
+            grown = np.empty(max(end, 2 * len(self.buffer)), self.buffer.dtype)
+            grown[: self.count] = self.buffer[: self.count]
+            self.buffer = grown
+        self.buffer[self.count : end] = rows
+        self.count = end
+        while self.next + self.chunk <= self.rows:
+            start = self.next - self.base
+            block = self.buffer[start : start + self.chunk].copy()
+            self.ready.append((self.next, _background().submit(chunk_bytes, block)))
+            self.next += self.chunk
+        return first
+
+    def flush(self, dset) -> None:
+        """Write the rows into ``dset``, which holds the rows before them. The
+        rows of its last chunk, if they do not fill it, stay in the buffer, to
+        be written again once they do."""
+        end = self.rows
+        dset.resize((end,))
+        head = min(self.next, end)  # rows of a chunk begun before: through HDF5's filters
+        if self.base < head:
+            dset[self.base : head] = self.buffer[: head - self.base]
+        for row, compressed in self.ready:
+            dset.id.write_direct_chunk((row,), compressed.result())
+        kept = self.buffer[head - self.base : self.count]
+        if self.next < end:
+            dset[self.next : end] = kept
+        self.buffer[: len(kept)] = kept.copy()
+        self.base, self.count, self.ready = head, len(kept), []

@@ -203,31 +203,20 @@ class StoredFields(NamedTuple):
         return conc
 
 
-@dataclass
-class _Pending:
-    """A snapshot waiting to be written: its fields where they differ from the
-    snapshot before it (flat cell indices and the values there)."""
-
-    step: int
-    air_area_mm2: float
-    time_s: float
-    chain_xy: np.ndarray
-    node_state: np.ndarray
-    cells: np.ndarray
-    change: np.ndarray
-    air: np.ndarray
-    compact: np.ndarray
+# rows a chunk of the snapshots' chain and cells tables holds
+TABLE_CHUNK = 16384
 
 
-def changing_window(sim) -> tuple[int, int, int, int]:
+def changing_window(sim, xy: np.ndarray) -> tuple[int, int, int, int]:
     """The rows j0:j1 and columns i0:i1 of the cells whose stored fields can
-    differ from the start's: the chain's bounding box and L_max beyond it
-    (air lies inside the chain, beads move at most L_max ahead of a node),
-    or the whole grid once a deposit went to a cell anywhere."""
+    differ from the start's: the bounding box of the chain (node positions
+    ``xy``, mm) and L_max beyond it (air lies inside the chain, beads move at
+    most L_max ahead of a node), or the whole grid once a deposit went to a
+    cell anywhere."""
     ny, nx = sim.concentration.shape
     if sim.fallback_deposits > 0:
         return 0, ny, 0, nx
-    xy, dg = sim.chain_xy, sim.grid_mm
+    dg = sim.grid_mm
     pad = sim.config.max_thickness + 3 * dg
     return (
         max(int((xy[:, 1].min() - pad) / dg), 0),
@@ -237,11 +226,11 @@ def changing_window(sim) -> tuple[int, int, int, int]:
     )
 
 
-def _delta(
+def _changed_cells(
     sim, reference: np.ndarray, last: StoredFields, window: tuple[int, int, int, int]
-) -> _Pending:
-    """The snapshot of ``sim`` against the fields ``last`` of the one before it
-    (updated in place): the cells in ``window`` whose fields changed
+) -> np.ndarray:
+    """The cell records of ``sim`` against the fields ``last`` of the snapshot
+    before (updated in place): the cells in ``window`` whose fields changed
     (:func:`.kernels.field.stored_changes`)."""
     j0, j1, i0, i1 = window
     size = max((j1 - j0) * (i1 - i0), 0)
@@ -260,15 +249,30 @@ def _delta(
         tuple(last),
         out,
     )
-    xy, state = sim.chain_nodes()
-    return _Pending(
-        sim.steps,
-        sim.air_area_mm2,
-        sim.time_s,
-        xy,
-        state,
-        *(column[:n].copy() for column in out),
-    )
+    cells = np.empty(n, CELL_RECORD)
+    cells["cell"], cells["change"], cells["air"], cells["compact"] = (c[:n] for c in out)
+    return cells
+
+
+def _chain_records(xy: np.ndarray, state: np.ndarray) -> np.ndarray:
+    chain = np.empty(len(xy), CHAIN_RECORD)
+    chain["x"], chain["y"], chain["state"] = xy[:, 0], xy[:, 1], state
+    return chain
+
+
+def _appenders(path: Path) -> dict[str, chunked.Appender]:
+    """Appenders for the snapshot tables of the run file at ``path`` (made
+    when the first snapshot is written if it has none)."""
+    with _open(path) as f:
+        snaps = f["snapshots"]
+        return {
+            name: chunked.Appender(
+                snaps[name].shape[0] if name in snaps else 0,
+                snaps[name].chunks[0] if name in snaps else TABLE_CHUNK,
+                dtype,
+            )
+            for name, dtype in (("chain", CHAIN_RECORD), ("cells", CELL_RECORD))
+        }
 
 
 class RunWriter:
@@ -279,6 +283,7 @@ class RunWriter:
         self._reference: np.ndarray | None = None
         self._last: StoredFields | None = None  # the fields of the last snapshot taken
         self._window = (0, 0, 0, 0)  # its changing_window
+        self._tables: dict[str, chunked.Appender] = {}  # rows for the snapshots' chain and cells
 
     @property
     def reference(self) -> np.ndarray:
@@ -288,12 +293,16 @@ class RunWriter:
                 self._reference = f["reference_concentration"][()]
         return self._reference
 
-    def snapshot(self, sim) -> _Pending:
+    def snapshot(self, sim) -> np.ndarray:
         """A snapshot of ``sim`` now, to be written by the next :meth:`write`:
-        its fields where they differ from the snapshot before it."""
-        window = changing_window(sim)
+        its chain and its fields where they differ from the snapshot before
+        it go to the tables' appenders (which compress them as they fill
+        chunks); returns its index record."""
+        xy, state = sim.chain_nodes()
+        window = changing_window(sim, xy)
         if self._last is None:  # resumed: the last snapshot's window is not known
             self._last = open_run(self.path).stored_fields(-1)
+            self._tables = _appenders(self.path)
             ny, nx = sim.concentration.shape
             self._window = (0, ny, 0, nx)
             sim.kernel_state.touched[:] = 1  # every cell compared with it
@@ -301,7 +310,15 @@ class RunWriter:
         j0, j1, i0, i1 = self._window
         self._window = window
         window = (min(j0, window[0]), max(j1, window[1]), min(i0, window[2]), max(i1, window[3]))
-        return _delta(sim, self.reference, self._last, window)
+        cells = _changed_cells(sim, self.reference, self._last, window)
+        row = np.zeros(1, INDEX_RECORD)
+        row["step"], row["air_area_mm2"], row["time_s"] = sim.steps, sim.air_area_mm2, sim.time_s
+        row["chain_start"], row["chain_count"] = (
+            self._tables["chain"].add(_chain_records(xy, state)),
+            len(xy),
+        )
+        row["cells_start"], row["cells_count"] = self._tables["cells"].add(cells), len(cells)
+        return row
 
     def create(self, sim, first_snapshot: bool, schedule: dict[str, float]) -> None:
         """A new run file for ``sim`` with its first snapshots and a checkpoint.
@@ -336,6 +353,10 @@ class RunWriter:
         self._reference = sim.concentration.copy()
         chunked.create(f, "reference_concentration", self._reference)
         self._last = StoredFields.before_any(self._reference)
+        self._tables = {
+            "chain": chunked.Appender(0, TABLE_CHUNK, CHAIN_RECORD),
+            "cells": chunked.Appender(0, TABLE_CHUNK, CELL_RECORD),
+        }
         sim.kernel_state.touched[:] = 1  # every cell compared with it
         snaps = [self.snapshot(sim)] if first_snapshot else []
         self._fill(f, sim, snaps, schedule, None)
@@ -343,7 +364,7 @@ class RunWriter:
     def write(
         self,
         sim,
-        snapshots: list[_Pending],
+        snapshots: list[np.ndarray],
         schedule: dict[str, float],
         summary: dict[str, Any] | None = None,
     ) -> None:
@@ -359,6 +380,13 @@ class RunWriter:
         the last checkpoint compressed and without the previous one, so the
         finished file has no unused space and is small.
         """
+        try:
+            self._write(sim, snapshots, schedule, summary)
+        except BaseException:  # the file is as it was: read the last snapshot from it again
+            self._last = None
+            raise
+
+    def _write(self, sim, snapshots, schedule, summary) -> None:
         h5py = _h5py()
         tmp = self.path.with_name(self.path.name + ".tmp")
         with _writing(tmp, self.path):
@@ -392,7 +420,7 @@ class RunWriter:
             g[name].resize((series.shape[0],))
             chunked.write_rows(g[name], done, columns[name][done:])
         if snapshots:
-            _append_snapshots(f["snapshots"], snapshots)
+            _append_snapshots(f["snapshots"], snapshots, self._tables)
         if summary is None:
             _write_checkpoint(f, sim.state(), schedule)
         else:  # finished: nothing to resume, the last checkpoint is left as it was
@@ -480,8 +508,9 @@ def _checksum(value: np.ndarray) -> int:
     return zlib.crc32(np.ascontiguousarray(value).tobytes())
 
 
-def _append_snapshots(snaps, pending: list[_Pending]) -> None:
-    """Append snapshots to the group's three tables (made on first use)."""
+def _append_snapshots(snaps, index: list[np.ndarray], tables: dict[str, chunked.Appender]) -> None:
+    """Append snapshots (their ``index`` records, their rows in ``tables``) to
+    the group's three tables (made on first use)."""
     if "index" not in snaps:
         for name, dtype in (
             ("index", INDEX_RECORD),
@@ -493,27 +522,12 @@ def _append_snapshots(snaps, pending: list[_Pending]) -> None:
                 shape=(0,),
                 maxshape=(None,),
                 dtype=dtype,
-                chunks=(256 if name == "index" else 16384,),
+                chunks=(256 if name == "index" else TABLE_CHUNK,),
                 **COMPRESSION,
             )
-    chains = np.empty(sum(len(p.chain_xy) for p in pending), CHAIN_RECORD)
-    cells = np.empty(sum(len(p.cells) for p in pending), CELL_RECORD)
-    index = np.empty(len(pending), INDEX_RECORD)
-    chain0, cells0 = snaps["chain"].shape[0], snaps["cells"].shape[0]
-    a = b = 0
-    for row, p in zip(index, pending):
-        n, m = len(p.chain_xy), len(p.cells)
-        chains["x"][a : a + n], chains["y"][a : a + n] = p.chain_xy[:, 0], p.chain_xy[:, 1]
-        chains["state"][a : a + n] = p.node_state
-        cells["cell"][b : b + m], cells["change"][b : b + m] = p.cells, p.change
-        cells["air"][b : b + m], cells["compact"][b : b + m] = p.air, p.compact
-        row["step"], row["air_area_mm2"], row["time_s"] = p.step, p.air_area_mm2, p.time_s
-        row["chain_start"], row["chain_count"] = chain0 + a, n
-        row["cells_start"], row["cells_count"] = cells0 + b, m
-        a, b = a + n, b + m
-    chunked.append(snaps["chain"], chains)
-    chunked.append(snaps["cells"], cells)
-    chunked.append(snaps["index"], index)
+    for name, table in tables.items():
+        table.flush(snaps[name])
+    chunked.append(snaps["index"], np.concatenate(index))
 
 
 def _v1_groups(snaps) -> list[str]:
