@@ -63,3 +63,28 @@ def test_rows_are_written_as_the_dataset_stores_them(tmp_path):
         d = f.create_dataset("s", shape=(600,), dtype="f8", chunks=(256,), **chunked.FILTERS)
         chunked.write_rows(d, 0, np.arange(600, dtype=np.int64))
         np.testing.assert_array_equal(d[()], np.arange(600.0))
+
+
+@pytest.mark.parametrize("before", [0, 256, 300])
+def test_an_appender_flushed_between_reopenings_reads_back(tmp_path, before):
+    """Rows added in pieces of any size, compressed in the background as they
+    fill chunks and flushed now and then into the file reopened each time (as
+    a run's writes do), from an empty table, one ending on a chunk boundary,
+    and one ending inside a chunk (a resumed run's)."""
+    rows = records(3000, seed=3)
+    with h5py.File(tmp_path / "d.h5", "w") as f:
+        d = f.create_dataset(
+            "t", shape=(0,), maxshape=(None,), dtype=RECORD, chunks=(256,), **chunked.FILTERS
+        )
+        chunked.append(d, rows[:before])
+    appender = chunked.Appender(before, 256, RECORD)
+    sizes = np.random.default_rng(4).integers(0, 400, 40)
+    at = before
+    for k, size in enumerate(sizes):
+        assert appender.add(rows[at : at + size]) == at
+        at += len(rows[at : at + size])
+        if k % 7 == 6 or k == len(sizes) - 1:
+            with h5py.File(tmp_path / "d.h5", "r+") as f:
+                appender.flush(f["t"])
+    with h5py.File(tmp_path / "d.h5", "r") as f:
+        np.testing.assert_array_equal(f["t"][()], rows[:at])
