@@ -29,9 +29,11 @@ try:  # a zlib stream either way
 except ImportError:  # pragma: no cover - isal has wheels for the usual platforms
     from zlib import compress as _deflate
 
-# the filters of every compressed dataset (lossless); chunks() applies them in this order
+# the filters of every compressed dataset (lossless), shuffle before gzip: HDF5 applies
+# them (gzip level 1) to a chunk an append leaves unfilled, chunk_bytes (at LEVEL) to
+# every other chunk
 FILTERS = {"compression": "gzip", "compression_opts": 1, "shuffle": True}
-LEVEL = 1
+LEVEL = 2  # ISA-L's level 2: as fast as its level 1, and a little smaller
 
 
 def chunk_bytes(block: np.ndarray) -> bytes:
