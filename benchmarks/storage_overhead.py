@@ -1,6 +1,7 @@
 """What writing the run file costs a run: the time spent in the run-file writer.
 
     python benchmarks/storage_overhead.py [--phi 0.3] [--size 100] [--preset fine]
+        [--width MM --height MM]
 
 Runs ``runner.run_to_directory`` (what ``fingers run`` does: series every 10
 steps, a snapshot at every percent of the cell's air, the run file rewritten
@@ -78,19 +79,25 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--phi", type=float, default=0.3)
     ap.add_argument("--size", type=float, default=100.0)
+    ap.add_argument("--width", type=float, help="mm (default: --size)")
+    ap.add_argument("--height", type=float, help="mm (default: --size)")
     ap.add_argument("--preset", action="append", default=[])
     ap.add_argument("--repeats", type=int, default=2)
     args = ap.parse_args()
     config = Config.build(
         preset=args.preset,
         phi=args.phi,
-        **{"domain.width_mm": args.size, "domain.height_mm": args.size},
+        **{
+            "domain.width_mm": args.width or args.size,
+            "domain.height_mm": args.height or args.size,
+        },
     )
     timed_run(Config.build(**{"limits.max_steps": 200}))  # compile or load the kernels
     best = min((timed_run(config) for _ in range(args.repeats)), key=lambda r: r["writing_s"])
     out = {
         "phi": args.phi,
-        "size_mm": args.size,
+        "width_mm": args.width or args.size,
+        "height_mm": args.height or args.size,
         "preset": args.preset,
         **{k: round(v, 3) for k, v in best.items() if k != "steps"},
         "steps": best["steps"],

@@ -88,3 +88,33 @@ def test_an_appender_flushed_between_reopenings_reads_back(tmp_path, before):
                 appender.flush(f["t"])
     with h5py.File(tmp_path / "d.h5", "r") as f:
         np.testing.assert_array_equal(f["t"][()], rows[:at])
+
+
+def test_an_appender_sends_only_unfilled_chunks_through_hdf5s_filters(tmp_path):
+    """Whole chunks go by direct writes; HDF5's own (slower) pipeline gets only
+    the rows of a chunk begun before and of the last, unfilled one."""
+    through_filters = []
+
+    class Counting:
+        def __init__(self, dset):
+            self.dset, self.id, self.chunks = dset, dset.id, dset.chunks
+
+        def resize(self, shape):
+            self.dset.resize(shape)
+
+        def __setitem__(self, rows, values):
+            through_filters.append(rows.stop - rows.start)
+            self.dset[rows] = values
+
+    rows = records(300 + 3 * 256 + 10, seed=5)
+    with h5py.File(tmp_path / "e.h5", "w") as f:
+        d = f.create_dataset(
+            "t", shape=(0,), maxshape=(None,), dtype=RECORD, chunks=(256,), **chunked.FILTERS
+        )
+        chunked.append(d, rows[:300])  # ends 44 rows into its second chunk
+        appender = chunked.Appender(300, 256, RECORD)
+        appender.add(rows[300:])
+        appender.flush(Counting(d))
+        np.testing.assert_array_equal(d[()], rows)
+    # the begun chunk's rest (300 to 512), then the tail (1024 to 1078)
+    assert through_filters == [212, 54]

@@ -161,13 +161,15 @@ class Appender:
         be written again once they do."""
         end = self.rows
         dset.resize((end,))
-        head = min(self.next, end)  # rows of a chunk begun before: through HDF5's filters
+        # the rest of a chunk the dataset had begun, through HDF5's filters
+        head = min(-(-self.base // self.chunk) * self.chunk, end)
         if self.base < head:
             dset[self.base : head] = self.buffer[: head - self.base]
         for row, compressed in self.ready:
             dset.id.write_direct_chunk((row,), compressed.result())
-        kept = self.buffer[head - self.base : self.count]
-        if self.next < end:
-            dset[self.next : end] = kept
+        done = min(self.next, end)  # every row before is written for good
+        kept = self.buffer[done - self.base : self.count]
+        if done < end:
+            dset[done:end] = kept
         self.buffer[: len(kept)] = kept.copy()
-        self.base, self.count, self.ready = head, len(kept), []
+        self.base, self.count, self.ready = done, len(kept), []
