@@ -124,52 +124,46 @@ class Appender:
     """Rows bound for the end of a 1-D compressed dataset with chunks of
     ``chunk`` rows that holds ``rows`` rows now. Each chunk the rows fill
     whole is compressed in a background thread as soon as it is full;
-    :meth:`flush` writes them all."""
+    :meth:`flush` writes them all.
+
+    The rows that complete a chunk the dataset had begun (``head``) and those
+    after the last whole chunk (``tail``) go through HDF5's filters; the tail
+    stays, to be written again with the rows that fill its chunk.
+    """
 
     def __init__(self, rows: int, chunk: int, dtype: np.dtype):
         self.chunk = chunk
-        self.base = rows  # the dataset row of the buffer's first row
-        self.count = 0  # rows in the buffer
-        self.buffer = np.empty(4 * chunk, dtype)
-        self.next = -(-rows // chunk) * chunk  # the first row of the next chunk to fill whole
+        self.rows = rows  # the rows the dataset holds once flushed
+        self.base = rows  # the dataset row of the head's first row
+        self.next = -(-rows // chunk) * chunk  # the first row of the tail
+        self.head: list[np.ndarray] = []
+        self.tail = np.empty(0, dtype)
         self.ready: list[tuple[int, Future[bytes]]] = []
-
-    @property
-    def rows(self) -> int:
-        """The rows the dataset holds once flushed."""
-        return self.base + self.count
 
     def add(self, rows: np.ndarray) -> int:
         """Add ``rows``; returns the dataset row of the first of them."""
-        first, end = self.rows, self.count + len(rows)
-        if end > len(self.buffer):
-            grown = np.empty(max(end, 2 * len(self.buffer)), self.buffer.dtype)
-            grown[: self.count] = self.buffer[: self.count]
-            self.buffer = grown
-        self.buffer[self.count : end] = rows
-        self.count = end
-        while self.next + self.chunk <= self.rows:
-            start = self.next - self.base
-            block = self.buffer[start : start + self.chunk].copy()
+        first = self.rows
+        self.rows += len(rows)
+        begun = max(min(self.next - first, len(rows)), 0)  # rows before the tail's start
+        if begun:
+            self.head.append(rows[:begun].copy())
+        tail = np.concatenate((self.tail, rows[begun:]))
+        whole = len(tail) // self.chunk * self.chunk
+        for start in range(0, whole, self.chunk):
+            block = tail[start : start + self.chunk]
             self.ready.append((self.next, _background().submit(chunk_bytes, block)))
             self.next += self.chunk
+        self.tail = tail[whole:].copy()
         return first
 
     def flush(self, dset) -> None:
-        """Write the rows into ``dset``, which holds the rows before them. The
-        rows of its last chunk, if they do not fill it, stay in the buffer, to
-        be written again once they do."""
-        end = self.rows
-        dset.resize((end,))
-        # the rest of a chunk the dataset had begun, through HDF5's filters
-        head = min(-(-self.base // self.chunk) * self.chunk, end)
-        if self.base < head:
-            dset[self.base : head] = self.buffer[: head - self.base]
+        """Write the rows into ``dset``, which holds the rows before them."""
+        dset.resize((self.rows,))
+        if self.head:
+            head = np.concatenate(self.head)
+            dset[self.base : self.base + len(head)] = head
         for row, compressed in self.ready:
             dset.id.write_direct_chunk((row,), compressed.result())
-        done = min(self.next, end)  # every row before is written for good
-        kept = self.buffer[done - self.base : self.count]
-        if done < end:
-            dset[done:end] = kept
-        self.buffer[: len(kept)] = kept.copy()
-        self.base, self.count, self.ready = done, len(kept), []
+        if len(self.tail):
+            dset[self.next : self.rows] = self.tail
+        self.base, self.head, self.ready = self.rows, [], []
