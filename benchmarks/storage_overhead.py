@@ -10,22 +10,15 @@ of the writer, ``RunWriter.create``, ``snapshot`` and ``write``. Reports
 each, their sum, the run's stepping time (the summary's ``wall_s``, which
 counts neither) and the sum's share of it. The pattern image, drawn once
 per run, is not writing and is left out. The least of ``--repeats`` runs.
-
-The snapshot tables' chunks are compressed in a background thread while the
-run steps (``chunked.Appender``): the writer's calls count only what the run
-waits for. ``background_s`` is the time that thread spent compressing, and
-``background_share`` the share of stepping it adds on a machine with no
-core to spare.
 """
 
 import argparse
 import json
 import tempfile
-import threading
 import time
 from pathlib import Path
 
-from frictional_fingers import Config, chunked, runner, storage
+from frictional_fingers import Config, runner, storage
 
 PARTS = ("create", "snapshot", "write")
 
@@ -45,31 +38,17 @@ def timed_run(config: Config) -> dict[str, float]:
 
         return call
 
-    background = [0.0]
-    chunk_bytes = chunked.chunk_bytes
-
-    def compressing(block):
-        t0 = time.perf_counter()
-        try:
-            return chunk_bytes(block)
-        finally:
-            if threading.current_thread() is not threading.main_thread():
-                background[0] += time.perf_counter() - t0
-
     for name in PARTS:
         setattr(storage.RunWriter, name, timing(name))
-    chunked.chunk_bytes = compressing
     try:
         with tempfile.TemporaryDirectory() as tmp:
             summary = runner.run_to_directory(config, Path(tmp) / "run")
     finally:
         for name, original in originals.items():
             setattr(storage.RunWriter, name, original)
-        chunked.chunk_bytes = chunk_bytes
     return {
         **spent,
         "writing_s": sum(spent.values()),
-        "background_s": background[0],
         "run_s": summary["wall_s"],
         "steps": summary["steps"],
     }
@@ -102,7 +81,6 @@ def main():
         **{k: round(v, 3) for k, v in best.items() if k != "steps"},
         "steps": best["steps"],
         "writing_share": round(best["writing_s"] / best["run_s"], 4),
-        "background_share": round(best["background_s"] / best["run_s"], 4),
     }
     print(json.dumps(out))
 

@@ -478,13 +478,13 @@ def test_snapshots_compare_only_touched_cells_and_miss_none(tmp_path, monkeypatc
     cell of the window each time (every run marked before each snapshot)."""
     config = small(**{"numerics.deposit": deposit, "output.snapshot_every_air_mm2": 4.0})
     run_to_directory(config, tmp_path / "touched")
-    changed_cells = storage._changed_cells
+    delta = storage._delta
 
     def every_cell(sim, *args):
         sim.kernel_state.touched[:] = 1
-        return changed_cells(sim, *args)
+        return delta(sim, *args)
 
-    monkeypatch.setattr(storage, "_changed_cells", every_cell)
+    monkeypatch.setattr(storage, "_delta", every_cell)
     run_to_directory(config, tmp_path / "every")
     with (
         h5py.File(tmp_path / "touched" / "run.h5") as a,

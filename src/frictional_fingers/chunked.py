@@ -7,19 +7,12 @@ faster than zlib at the same ratio; zlib where it is not installed), and
 written with HDF5's direct chunk write, which bypasses HDF5's own, slower
 filter pipeline. A chunk only partly filled by an append goes through that
 pipeline, and is written again whole once the rows after it fill it.
-
-An :class:`Appender` collects rows for a table while a run goes on and
-compresses each chunk they fill in a background thread (the shuffle, ISA-L
-and zlib release the GIL, and so does the run loop), so that writing them
-later costs the run little more than the direct writes.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-import os
-from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 from numba import njit
@@ -45,7 +38,7 @@ def chunk_bytes(block: np.ndarray) -> bytes:
     return _deflate(out, LEVEL)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True)
 def _shuffle(raw, out):
     """HDF5's shuffle of the (elements, bytes) array ``raw`` into ``out``."""
     n, width = raw.shape
@@ -107,63 +100,3 @@ def _write_whole_chunks(dset, data: np.ndarray, origin: tuple[int, ...]) -> None
             block = full
         offset = tuple(o + a for o, a in zip(origin, lo))
         dset.id.write_direct_chunk(offset, chunk_bytes(block))
-
-
-_pool: tuple[int, ThreadPoolExecutor] | None = None
-
-
-def _background() -> ThreadPoolExecutor:
-    """The process's compression thread (a new one in a forked child, which has none)."""
-    global _pool
-    if _pool is None or _pool[0] != os.getpid():
-        _pool = (os.getpid(), ThreadPoolExecutor(1, thread_name_prefix="deflate"))
-    return _pool[1]
-
-
-class Appender:
-    """Rows bound for the end of a 1-D compressed dataset with chunks of
-    ``chunk`` rows that holds ``rows`` rows now. Each chunk the rows fill
-    whole is compressed in a background thread as soon as it is full;
-    :meth:`flush` writes them all.
-
-    The rows that complete a chunk the dataset had begun (``head``) and those
-    after the last whole chunk (``tail``) go through HDF5's filters; the tail
-    stays, to be written again with the rows that fill its chunk.
-    """
-
-    def __init__(self, rows: int, chunk: int, dtype: np.dtype):
-        self.chunk = chunk
-        self.rows = rows  # the rows the dataset holds once flushed
-        self.base = rows  # the dataset row of the head's first row
-        self.next = -(-rows // chunk) * chunk  # the first row of the tail
-        self.head: list[np.ndarray] = []
-        self.tail = np.empty(0, dtype)
-        self.ready: list[tuple[int, Future[bytes]]] = []
-
-    def add(self, rows: np.ndarray) -> int:
-        """Add ``rows``; returns the dataset row of the first of them."""
-        first = self.rows
-        self.rows += len(rows)
-        begun = max(min(self.next - first, len(rows)), 0)  # rows before the tail's start
-        if begun:
-            self.head.append(rows[:begun].copy())
-        tail = np.concatenate((self.tail, rows[begun:]))
-        whole = len(tail) // self.chunk * self.chunk
-        for start in range(0, whole, self.chunk):
-            block = tail[start : start + self.chunk]
-            self.ready.append((self.next, _background().submit(chunk_bytes, block)))
-            self.next += self.chunk
-        self.tail = tail[whole:].copy()
-        return first
-
-    def flush(self, dset) -> None:
-        """Write the rows into ``dset``, which holds the rows before them."""
-        dset.resize((self.rows,))
-        if self.head:
-            head = np.concatenate(self.head)
-            dset[self.base : self.base + len(head)] = head
-        for row, compressed in self.ready:
-            dset.id.write_direct_chunk((row,), compressed.result())
-        if len(self.tail):
-            dset[self.next : self.rows] = self.tail
-        self.base, self.head, self.ready = self.rows, [], []

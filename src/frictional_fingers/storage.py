@@ -203,8 +203,20 @@ class StoredFields(NamedTuple):
         return conc
 
 
-# rows a chunk of the snapshots' chain and cells tables holds
-TABLE_CHUNK = 16384
+@dataclass
+class _Pending:
+    """A snapshot waiting to be written: its fields where they differ from the
+    snapshot before it (flat cell indices and the values there)."""
+
+    step: int
+    air_area_mm2: float
+    time_s: float
+    chain_xy: np.ndarray
+    node_state: np.ndarray
+    cells: np.ndarray
+    change: np.ndarray
+    air: np.ndarray
+    compact: np.ndarray
 
 
 def changing_window(sim, xy: np.ndarray) -> tuple[int, int, int, int]:
@@ -226,11 +238,16 @@ def changing_window(sim, xy: np.ndarray) -> tuple[int, int, int, int]:
     )
 
 
-def _changed_cells(
-    sim, reference: np.ndarray, last: StoredFields, window: tuple[int, int, int, int]
-) -> np.ndarray:
-    """The cell records of ``sim`` against the fields ``last`` of the snapshot
-    before (updated in place): the cells in ``window`` whose fields changed
+def _delta(
+    sim,
+    reference: np.ndarray,
+    last: StoredFields,
+    window: tuple[int, int, int, int],
+    chain: tuple[np.ndarray, np.ndarray],
+) -> _Pending:
+    """The snapshot of ``sim`` (its ``chain``: node positions and states)
+    against the fields ``last`` of the one before it (updated in place): the
+    cells in ``window`` whose fields changed
     (:func:`.kernels.field.stored_changes`)."""
     j0, j1, i0, i1 = window
     size = max((j1 - j0) * (i1 - i0), 0)
@@ -249,30 +266,15 @@ def _changed_cells(
         tuple(last),
         out,
     )
-    cells = np.empty(n, CELL_RECORD)
-    cells["cell"], cells["change"], cells["air"], cells["compact"] = (c[:n] for c in out)
-    return cells
-
-
-def _chain_records(xy: np.ndarray, state: np.ndarray) -> np.ndarray:
-    chain = np.empty(len(xy), CHAIN_RECORD)
-    chain["x"], chain["y"], chain["state"] = xy[:, 0], xy[:, 1], state
-    return chain
-
-
-def _appenders(path: Path) -> dict[str, chunked.Appender]:
-    """Appenders for the snapshot tables of the run file at ``path`` (made
-    when the first snapshot is written if it has none)."""
-    with _open(path) as f:
-        snaps = f["snapshots"]
-        return {
-            name: chunked.Appender(
-                snaps[name].shape[0] if name in snaps else 0,
-                snaps[name].chunks[0] if name in snaps else TABLE_CHUNK,
-                dtype,
-            )
-            for name, dtype in (("chain", CHAIN_RECORD), ("cells", CELL_RECORD))
-        }
+    xy, state = chain
+    return _Pending(
+        sim.steps,
+        sim.air_area_mm2,
+        sim.time_s,
+        xy,
+        state,
+        *(column[:n].copy() for column in out),
+    )
 
 
 class RunWriter:
@@ -283,7 +285,6 @@ class RunWriter:
         self._reference: np.ndarray | None = None
         self._last: StoredFields | None = None  # the fields of the last snapshot taken
         self._window = (0, 0, 0, 0)  # its changing_window
-        self._tables: dict[str, chunked.Appender] = {}  # rows for the snapshots' chain and cells
 
     @property
     def reference(self) -> np.ndarray:
@@ -293,16 +294,13 @@ class RunWriter:
                 self._reference = f["reference_concentration"][()]
         return self._reference
 
-    def snapshot(self, sim) -> np.ndarray:
+    def snapshot(self, sim) -> _Pending:
         """A snapshot of ``sim`` now, to be written by the next :meth:`write`:
-        its chain and its fields where they differ from the snapshot before
-        it go to the tables' appenders (which compress them as they fill
-        chunks); returns its index record."""
-        xy, state = sim.chain_nodes()
-        window = changing_window(sim, xy)
+        its fields where they differ from the snapshot before it."""
+        chain = sim.chain_nodes()
+        window = changing_window(sim, chain[0])
         if self._last is None:  # resumed: the last snapshot's window is not known
             self._last = open_run(self.path).stored_fields(-1)
-            self._tables = _appenders(self.path)
             ny, nx = sim.concentration.shape
             self._window = (0, ny, 0, nx)
             sim.kernel_state.touched[:] = 1  # every cell compared with it
@@ -310,15 +308,7 @@ class RunWriter:
         j0, j1, i0, i1 = self._window
         self._window = window
         window = (min(j0, window[0]), max(j1, window[1]), min(i0, window[2]), max(i1, window[3]))
-        cells = _changed_cells(sim, self.reference, self._last, window)
-        row = np.zeros(1, INDEX_RECORD)
-        row["step"], row["air_area_mm2"], row["time_s"] = sim.steps, sim.air_area_mm2, sim.time_s
-        row["chain_start"], row["chain_count"] = (
-            self._tables["chain"].add(_chain_records(xy, state)),
-            len(xy),
-        )
-        row["cells_start"], row["cells_count"] = self._tables["cells"].add(cells), len(cells)
-        return row
+        return _delta(sim, self.reference, self._last, window, chain)
 
     def create(self, sim, first_snapshot: bool, schedule: dict[str, float]) -> None:
         """A new run file for ``sim`` with its first snapshots and a checkpoint.
@@ -353,10 +343,6 @@ class RunWriter:
         self._reference = sim.concentration.copy()
         chunked.create(f, "reference_concentration", self._reference)
         self._last = StoredFields.before_any(self._reference)
-        self._tables = {
-            "chain": chunked.Appender(0, TABLE_CHUNK, CHAIN_RECORD),
-            "cells": chunked.Appender(0, TABLE_CHUNK, CELL_RECORD),
-        }
         sim.kernel_state.touched[:] = 1  # every cell compared with it
         snaps = [self.snapshot(sim)] if first_snapshot else []
         self._fill(f, sim, snaps, schedule, None)
@@ -364,7 +350,7 @@ class RunWriter:
     def write(
         self,
         sim,
-        snapshots: list[np.ndarray],
+        snapshots: list[_Pending],
         schedule: dict[str, float],
         summary: dict[str, Any] | None = None,
     ) -> None:
@@ -380,13 +366,6 @@ class RunWriter:
         the last checkpoint compressed and without the previous one, so the
         finished file has no unused space and is small.
         """
-        try:
-            self._write(sim, snapshots, schedule, summary)
-        except BaseException:  # the file is as it was: read the last snapshot from it again
-            self._last = None
-            raise
-
-    def _write(self, sim, snapshots, schedule, summary) -> None:
         h5py = _h5py()
         tmp = self.path.with_name(self.path.name + ".tmp")
         with _writing(tmp, self.path):
@@ -420,7 +399,7 @@ class RunWriter:
             g[name].resize((series.shape[0],))
             chunked.write_rows(g[name], done, columns[name][done:])
         if snapshots:
-            _append_snapshots(f["snapshots"], snapshots, self._tables)
+            _append_snapshots(f["snapshots"], snapshots)
         if summary is None:
             _write_checkpoint(f, sim.state(), schedule)
         else:  # finished: nothing to resume, the last checkpoint is left as it was
@@ -508,9 +487,8 @@ def _checksum(value: np.ndarray) -> int:
     return zlib.crc32(np.ascontiguousarray(value).tobytes())
 
 
-def _append_snapshots(snaps, index: list[np.ndarray], tables: dict[str, chunked.Appender]) -> None:
-    """Append snapshots (their ``index`` records, their rows in ``tables``) to
-    the group's three tables (made on first use)."""
+def _append_snapshots(snaps, pending: list[_Pending]) -> None:
+    """Append snapshots to the group's three tables (made on first use)."""
     if "index" not in snaps:
         for name, dtype in (
             ("index", INDEX_RECORD),
@@ -522,12 +500,27 @@ def _append_snapshots(snaps, index: list[np.ndarray], tables: dict[str, chunked.
                 shape=(0,),
                 maxshape=(None,),
                 dtype=dtype,
-                chunks=(256 if name == "index" else TABLE_CHUNK,),
+                chunks=(256 if name == "index" else 16384,),
                 **COMPRESSION,
             )
-    for name, table in tables.items():
-        table.flush(snaps[name])
-    chunked.append(snaps["index"], np.concatenate(index))
+    chains = np.empty(sum(len(p.chain_xy) for p in pending), CHAIN_RECORD)
+    cells = np.empty(sum(len(p.cells) for p in pending), CELL_RECORD)
+    index = np.empty(len(pending), INDEX_RECORD)
+    chain0, cells0 = snaps["chain"].shape[0], snaps["cells"].shape[0]
+    a = b = 0
+    for row, p in zip(index, pending):
+        n, m = len(p.chain_xy), len(p.cells)
+        chains["x"][a : a + n], chains["y"][a : a + n] = p.chain_xy[:, 0], p.chain_xy[:, 1]
+        chains["state"][a : a + n] = p.node_state
+        cells["cell"][b : b + m], cells["change"][b : b + m] = p.cells, p.change
+        cells["air"][b : b + m], cells["compact"][b : b + m] = p.air, p.compact
+        row["step"], row["air_area_mm2"], row["time_s"] = p.step, p.air_area_mm2, p.time_s
+        row["chain_start"], row["chain_count"] = chain0 + a, n
+        row["cells_start"], row["cells_count"] = cells0 + b, m
+        a, b = a + n, b + m
+    chunked.append(snaps["chain"], chains)
+    chunked.append(snaps["cells"], cells)
+    chunked.append(snaps["index"], index)
 
 
 def _v1_groups(snaps) -> list[str]:

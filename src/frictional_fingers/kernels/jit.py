@@ -15,6 +15,3 @@ from numba import njit
 # caller would drop a reference it never got. Scratch rows are passed in and
 # filled instead.
 kernel = njit(cache=True, _nrt=False)
-# the run loop: a kernel that releases the GIL while it steps, so that another
-# thread (the run file's compression, chunked.Appender) works meanwhile
-loop_kernel = njit(cache=True, _nrt=False, nogil=True)

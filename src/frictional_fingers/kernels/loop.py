@@ -11,7 +11,7 @@ caller, who asked for it: a step count or an air area at which an observer
 from __future__ import annotations
 
 from .deposits import deposit
-from .jit import kernel, loop_kernel
+from .jit import kernel
 from .links import evaluate_node, update_geometry
 from .move import step
 from .state import (
@@ -54,7 +54,7 @@ def record_row(st, record, row):
     record[row, 5] = cnt[C_STAGNANT]
 
 
-@loop_kernel
+@kernel
 def run(st, pause_step, pause_area, max_steps, max_area, max_area_code, record, every):
     """Step until a stop or a pause, writing a row of ``record`` (columns SERIES)
     after every ``every``-th step and after a last step that stops the run.
