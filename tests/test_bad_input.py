@@ -313,6 +313,12 @@ CASES = [
         ["noise.correlation_cells = 30", "noise.correlation_mm = 8", "set one"],
         None,
     ),
+    (
+        "set-wedge-front-depth-without-wedge-front",
+        ["run", "--set", "numerics.wedge_front_depth_mm=0.8"],
+        ["numerics.wedge_front_depth_mm = 0.8", "numerics.deposit = 'wedge'", "'wedge_front'"],
+        None,
+    ),
     # a domain too large for memory, by the grid, the chain and the link stencil
     (
         "memory-grid",

@@ -275,6 +275,14 @@ def test_presets_sit_between_the_file_and_the_overrides():
         ({"noise.amplitude": 1.0}, ["noise.amplitude = 1.0", ">= 0 and < 1"]),
         ({"numerics.grid_spacing_mm": -0.1}, ["numerics.grid_spacing_mm = -0.1", "> 0"]),
         ({"numerics.stretch_start_mm": -1}, ["numerics.stretch_start_mm = -1", ">= 0"]),
+        (
+            {"numerics.wedge_front_depth_mm": -0.1, "numerics.deposit": "wedge_front"},
+            ["numerics.wedge_front_depth_mm = -0.1", ">= 0"],
+        ),
+        (
+            {"numerics.wedge_front_depth_mm": 0.8},
+            ["numerics.wedge_front_depth_mm = 0.8", "numerics.deposit = 'wedge'", "wedge_front"],
+        ),
         ({"limits.max_steps": -3}, ["limits.max_steps = -3", ">= 0"]),
         ({"phi": "abc"}, ["phi = 'abc'", "valid number"]),
         ({"domain.initial_radius_mm": 0.3}, ["domain.initial_radius_mm = 0.3", "too few"]),

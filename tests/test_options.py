@@ -174,10 +174,17 @@ def test_least_squares_curvature_is_smoother_than_the_interpolating_one():
         assert abs(np.mean(lsq) - 1.0) < 0.05
 
 
-def _deepest_compact_cell(deposit, seed):
+def _deepest_compact_cell(deposit, seed, **overrides):
     """The distance (in units of L_max) from the chain of the compact cell
     farthest from it, at 300 mm^2 of air, phi = 0.3."""
-    sim = Simulation(Config.build(phi=0.3, seed=seed, **SMALL, **{"numerics.deposit": deposit}))
+    return _deepest_and_field(deposit, seed, **overrides)[0]
+
+
+def _deepest_and_field(deposit, seed, **overrides):
+    """_deepest_compact_cell's depth, and the run's concentration field."""
+    sim = Simulation(
+        Config.build(phi=0.3, seed=seed, **SMALL, **{"numerics.deposit": deposit}, **overrides)
+    )
     sim.step(10**9, until_air_mm2=300.0)
     dg, lmax = sim.config.numerics.grid_mm, sim.config.max_thickness
     f, air = sim.concentration, sim.air_mask
@@ -189,7 +196,7 @@ def _deepest_compact_cell(deposit, seed):
         block = cells[start : start + 512]
         d = np.sqrt(((block[:, None, :] - nodes[None, :, :]) ** 2).sum(-1)).min(axis=1)
         deepest = max(deepest, float(d.max()))
-    return deepest / lmax
+    return deepest / lmax, f
 
 
 @pytest.mark.parametrize("k", range(3))
@@ -205,6 +212,29 @@ def test_wedge_front_limits_the_deposit_depth(k):
     depth = {d: _deepest_compact_cell(d, run_seed(0, k)) for d in ("link", "wedge", "wedge_front")}
     assert depth["wedge_front"] < depth["wedge"] - 0.08, depth
     assert depth["link"] < depth["wedge_front"] - 0.08, depth
+
+
+@pytest.mark.parametrize("k", range(3))
+def test_wedge_front_depth_sets_how_deep_beyond_the_front_a_wedge_fills(k):
+    """numerics.wedge_front_depth_mm: with wedge_front a node's wedge takes
+    beads out to its front thickness L plus this margin (unset: one grid
+    cell, 0.267 mm at the default spacing). Setting it to that grid cell is
+    the unset run bit for bit; a margin of 0.8 mm lets the wedges fill
+    deeper, a margin of 0 less deep. The deepest compact cell from the chain
+    at 300 mm^2 (seeds 0-2; frictional-fingers 0.5.0): unset 0.544, 0.496,
+    0.525 L_max; 0.8 mm 0.651, 0.619, 0.624; 0 mm 0.410, 0.375, 0.439 (the
+    wedge deposit 0.811, 0.813, 0.649). The margins asserted, 0.05 and 0.04
+    L_max, are about half the smallest measured gaps (0.099 and 0.086)."""
+    seed = run_seed(0, k)
+    depth, field = _deepest_and_field("wedge_front", seed)
+    grid = Config.build(**SMALL).numerics.grid_mm
+    key = "numerics.wedge_front_depth_mm"
+    _, same = _deepest_and_field("wedge_front", seed, **{key: grid})
+    np.testing.assert_array_equal(field, same)
+    deeper = _deepest_compact_cell("wedge_front", seed, **{key: 0.8})
+    shallower = _deepest_compact_cell("wedge_front", seed, **{key: 0.0})
+    assert deeper > depth + 0.05, (deeper, depth)
+    assert shallower < depth - 0.04, (shallower, depth)
 
 
 def test_the_per_evaluation_pick_keeps_its_held_nodes_as_the_chain_grows():

@@ -688,6 +688,29 @@ def test_a_checkpoint_from_before_a_new_parameter_resumes():
     np.testing.assert_array_equal(a.concentration, b.concentration)
 
 
+def test_a_checkpoint_from_before_the_wedge_front_depth_resumes():
+    """Format-2 checkpoints written before P_WEDGE_FRONT_DEPTH hold 17 float
+    parameters; migrate_checkpoint pads them with the config's depth (here
+    0.8 mm with wedge_front), and the run continues bit for bit."""
+    cfg = Config.build(
+        phi=0.3,
+        seed=4,
+        **TINY,
+        **{"numerics.deposit": "wedge_front", "numerics.wedge_front_depth_mm": 0.8},
+    )
+    sim = Simulation(cfg)
+    sim.step(300)
+    state, copy = sim.state(), sim.state()
+    old = storage.migrate_checkpoint({**copy, "params": copy["params"][:17]}, 2, cfg)
+    a, b = Simulation.from_state(cfg, state), Simulation.from_state(cfg, old)
+    assert len(b.kernel_state.params) == S.N_PRM
+    assert b.kernel_state.params[S.P_WEDGE_FRONT_DEPTH] == 0.8
+    a.step(500)
+    b.step(500)
+    np.testing.assert_array_equal(a.chain_xy, b.chain_xy)
+    np.testing.assert_array_equal(a.concentration, b.concentration)
+
+
 def tip_over_side_thickness(**overrides):
     """Mean L of the nodes with kappa > 0.15 /mm over that of the nodes with
     |kappa| < 0.05 /mm when the front of a default run (phi 0.3, seed 0) first

@@ -342,6 +342,14 @@ class Numerics(_Section):
         "front's receivers begin, mm, or the end of the moved stretch (4 delta) "
         "if that is farther (0: always there)",
     )
+    wedge_front_depth_mm: float | None = Field(
+        None,
+        ge=0,
+        description="with deposit = wedge_front, how far beyond the node's front "
+        "thickness L (its link distance) its wedge takes beads, mm: a length held at "
+        "every node spacing (unset: one grid cell, which shrinks with delta; only "
+        "with wedge_front)",
+    )
 
     @model_validator(mode="after")
     def _odd_counts(self) -> Numerics:
@@ -349,6 +357,12 @@ class Numerics(_Section):
             raise ValueError(f"numerics.segment_nodes = {self.segment_nodes}: must be odd, 3 to 15")
         if self.mobile_nodes % 2 == 0:
             raise ValueError(f"numerics.mobile_nodes = {self.mobile_nodes}: must be odd, 1 to 15")
+        if self.wedge_front_depth_mm is not None and self.deposit != "wedge_front":
+            raise ValueError(
+                f"numerics.wedge_front_depth_mm = {self.wedge_front_depth_mm:g} with "
+                f"numerics.deposit = {self.deposit!r}: allowed only with deposit = "
+                "'wedge_front' (>= 0 mm; unset: one grid cell)"
+            )
         return self
 
     @property
@@ -358,6 +372,14 @@ class Numerics(_Section):
     @property
     def move(self) -> float:
         return self.move_mm or 0.1 * self.node_spacing_mm
+
+    @property
+    def wedge_front_depth(self) -> float:
+        """How far beyond L the wedge_front deposit fills, mm: wedge_front_depth_mm,
+        or unset one grid cell."""
+        if self.wedge_front_depth_mm is None:
+            return self.grid_mm
+        return self.wedge_front_depth_mm
 
 
 class Noise(_Section):

@@ -57,6 +57,7 @@ def float_params(config: Config) -> np.ndarray:
         0.0 if not num.front_stretch else 2.0 if num.front_stretch_area == "annulus" else 1.0
     )
     p[S.P_STRETCH_START] = num.stretch_start_mm or 0.0
+    p[S.P_WEDGE_FRONT_DEPTH] = num.wedge_front_depth
     p[S.P_LNOISE] = num.thickness_noise * num.grid_mm
     p[S.P_WIDTH] = config.domain.width_mm
     p[S.P_HEIGHT] = config.domain.height_mm

@@ -26,6 +26,7 @@ from .state import (
     P_GRID,
     P_LMAX,
     P_STRETCH_START,
+    P_WEDGE_FRONT_DEPTH,
     TO_LINK,
     TO_WEDGE_FRONT,
     W_DAREA,
@@ -123,9 +124,10 @@ def _deposit_in_wedge(st, node, m):
     narrower than half a cell is left out, so the rest goes to the node's
     link and fills the corner evenly instead of growing a spike of single
     cells towards the focus. With ``wedge_front`` the wedge takes beads only
-    out to the node's front thickness (its link distance) plus one cell: a
-    node whose own wedge is filled deeper than the front beside it (which
-    sets its L) passes the rest to its link instead of growing a spike.
+    out to the node's front thickness (its link distance) plus a margin
+    (``numerics.wedge_front_depth_mm``, unset one grid cell): a node whose
+    own wedge is filled deeper than the front beside it (which sets its L)
+    passes the rest to its link instead of growing a spike.
     """
     nf, ni, conc, air, flags, offsets, offdist, prm, offstart = (
         st.node_float,
@@ -150,7 +152,7 @@ def _deposit_in_wedge(st, node, m):
     elif wedge_front and not link_is_current(st, node) and not search_link(st, node):
         return m
     if wedge_front:
-        lmax = min(lmax, nf[node, DIST] + dg)
+        lmax = min(lmax, nf[node, DIST] + prm[P_WEDGE_FRONT_DEPTH])
     ny, nx = flags.shape
     ci = int(np.floor(x / dg))
     cj = int(np.floor(y / dg))

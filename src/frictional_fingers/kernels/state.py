@@ -68,10 +68,13 @@ STORED = tuple(name for name in State._fields if name not in SCRATCH)
     P_EY,
     P_FRONT_STRETCH,
     P_STRETCH_START,
-) = range(17)
-N_PRM = 17
+    P_WEDGE_FRONT_DEPTH,
+) = range(18)
+N_PRM = 18
 # P_FRONT_STRETCH: 0 no stretched front, 1 passed on L per length, 2 the annulus's excess;
-# P_STRETCH_START: 0 = unset (the end of the moved stretch)
+# P_STRETCH_START: 0 = unset (the end of the moved stretch); P_WEDGE_FRONT_DEPTH: how far
+# beyond its link distance a node's wedge takes beads with wedge_front, mm (one grid cell
+# if numerics.wedge_front_depth_mm is unset)
 
 # integer switches (st.switches)
 (
