@@ -43,6 +43,12 @@ The candidate sets (each also holds the bead noise fixed in mm):
                 its wedge only as deep as its front, the spike-free deposit):
                 numerics.deposit; a candidate for the 0.5 default deposit
                 (--sets start-wf, --recommended start-wf).
+  start-wfd     start-wf, and the wedge's depth beyond the front held in mm:
+                numerics.wedge_front_depth_mm = 2/3 of 0.4 mm (the paper's grid
+                cell, wedge_front's own margin at 0.4 mm, so start-wf's runs
+                there) at every spacing, where start-wf's margin is one grid
+                cell (2/3 delta);
+  start-wfd0.8  the same with a margin of 0.8 mm (3 paper grid cells).
 
 Each sweep rewrites the results.csv of its directory with its own runs:
 to print a table again, rerun the command that made it.
@@ -68,6 +74,10 @@ PAPER_DELTA = 0.4  # mm, the paper's node spacing
 NOISE_MM = "13.3333"  # 50 cells of the paper's grid (2/3 of 0.4 mm)
 START_MM = 1.6  # 4 delta of the paper: the end of the moved stretch at delta = 0.4 mm
 WEDGE_FRONT = "wedge_front"  # the spike-free deposit (numerics.deposit)
+# the paper's grid cell, mm, as Numerics.grid_mm computes it at delta = 0.4 mm (bit for bit)
+PAPER_GRID = 2.0 / 3.0 * PAPER_DELTA
+# wedge_front's margin beyond the front, held in mm (numerics.wedge_front_depth_mm)
+WEDGE_FRONT_DEPTHS = {"start-wfd": PAPER_GRID, "start-wfd0.8": 0.8}
 
 SETS = {
     "cells": "lengths in nodes/cells (the 0.4 defaults), bead noise fixed in mm",
@@ -79,6 +89,9 @@ SETS = {
     "start-bend": "stretch_start_mm = 1.6, move_mm = 0.04 (delta / 0.4)^2",
     # start with the spike-free deposit, for the 0.5 default deposit
     "start-wf": "stretch_start_mm = 1.6, deposit = wedge_front",
+    # start-wf with the wedge's margin beyond the front fixed in mm instead of a grid cell
+    "start-wfd": "stretch_start_mm = 1.6, deposit = wedge_front, wedge_front_depth_mm = 0.2667",
+    "start-wfd0.8": "stretch_start_mm = 1.6, deposit = wedge_front, wedge_front_depth_mm = 0.8",
 }
 CANDIDATES = ("cells", "start", "start-m7", "start-lnoise")
 RECOMMENDED = "start"  # at delta = 0.4 mm the same runs as start-bend
@@ -99,6 +112,9 @@ def settings(name: str, delta: float) -> list[str]:
         out.append(f"numerics.move_mm={0.1 * PAPER_DELTA * (delta / PAPER_DELTA) ** 2:g}")
     elif name == "start-wf":
         out.append(f"numerics.deposit={WEDGE_FRONT}")
+    elif name in WEDGE_FRONT_DEPTHS:
+        out.append(f"numerics.deposit={WEDGE_FRONT}")
+        out.append(f"numerics.wedge_front_depth_mm={WEDGE_FRONT_DEPTHS[name]!r}")
     elif name != "start":
         raise SystemExit(f"unknown set {name!r} (one of {', '.join(SETS)})")
     return out
