@@ -385,7 +385,8 @@ def part_spikes(run: Runner, args) -> None:
                 dirs[f"{name}, δ={delta:g}"] = d
     print(
         "\nspikes at the first wall: share of compact cells deeper than 2.5 x the median "
-        "depth / 99th percentile over the median, mean over the seeds"
+        "depth (± its standard error over the seeds) / 99th percentile over the median, "
+        "mean over the seeds"
     )
     phis = [float(v) for v in args.phi.split(",")]
     print("| runs | " + " | ".join(f"φ = {p:g}" for p in phis) + " |")
@@ -398,8 +399,10 @@ def part_spikes(run: Runner, args) -> None:
             if not got:
                 cells.append("–")
                 continue
-            share, tail = np.mean(np.array(got), axis=0)
-            cells.append(f"{100 * share:.1f} % / {tail:.2f}")
+            got_a = np.array(got)
+            share, tail = np.mean(got_a, axis=0)
+            se = stderr(got_a[:, 0])
+            cells.append(f"{100 * share:.1f} ± {100 * se:.1f} % / {tail:.2f}")
         print(f"| {label} | " + " | ".join(cells) + " |")
 
 
