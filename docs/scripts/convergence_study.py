@@ -48,7 +48,9 @@ The candidate sets (each also holds the bead noise fixed in mm):
                 cell, wedge_front's own margin at 0.4 mm, so start-wf's runs
                 there) at every spacing, where start-wf's margin is one grid
                 cell (2/3 delta);
-  start-wfd0.8  the same with a margin of 0.8 mm (3 paper grid cells).
+  start-wfd0.8  the same with a margin of 0.8 mm (3 paper grid cells);
+  start-wfd0    the same with no margin (0 mm): the wedge fills out to L itself,
+                the limit of start-wf's one grid cell as delta shrinks.
 
 Each sweep rewrites the results.csv of its directory with its own runs:
 to print a table again, rerun the command that made it.
@@ -77,7 +79,7 @@ WEDGE_FRONT = "wedge_front"  # the spike-free deposit (numerics.deposit)
 # the paper's grid cell, mm, as Numerics.grid_mm computes it at delta = 0.4 mm (bit for bit)
 PAPER_GRID = 2.0 / 3.0 * PAPER_DELTA
 # wedge_front's margin beyond the front, held in mm (numerics.wedge_front_depth_mm)
-WEDGE_FRONT_DEPTHS = {"start-wfd": PAPER_GRID, "start-wfd0.8": 0.8}
+WEDGE_FRONT_DEPTHS = {"start-wfd": PAPER_GRID, "start-wfd0.8": 0.8, "start-wfd0": 0.0}
 
 SETS = {
     "cells": "lengths in nodes/cells (the 0.4 defaults), bead noise fixed in mm",
@@ -92,6 +94,7 @@ SETS = {
     # start-wf with the wedge's margin beyond the front fixed in mm instead of a grid cell
     "start-wfd": "stretch_start_mm = 1.6, deposit = wedge_front, wedge_front_depth_mm = 0.2667",
     "start-wfd0.8": "stretch_start_mm = 1.6, deposit = wedge_front, wedge_front_depth_mm = 0.8",
+    "start-wfd0": "stretch_start_mm = 1.6, deposit = wedge_front, wedge_front_depth_mm = 0",
 }
 CANDIDATES = ("cells", "start", "start-m7", "start-lnoise")
 RECOMMENDED = "start"  # at delta = 0.4 mm the same runs as start-bend
