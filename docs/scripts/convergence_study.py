@@ -69,7 +69,7 @@ from pathlib import Path
 import numpy as np
 
 from frictional_fingers import __version__, theory
-from frictional_fingers.analysis import slope_through_origin
+from frictional_fingers.analysis import FIG11_FIT_PHI, slope_through_origin
 from frictional_fingers.sweep import read_results
 
 PAPER_DELTA = 0.4  # mm, the paper's node spacing
@@ -315,6 +315,17 @@ def part_fig11(run: Runner, args) -> None:
             f"slope through the origin {slope / 10:.4f} ± {err / 10:.4f} cm "
             f"({100 * (slope / 10 / 0.38 - 1):+.1f} % from 0.38 cm)"
         )
+        # Fig. 11's fit range (fingers reproduce runs phi = 0.05 ... 0.6 since 0.5)
+        lo, hi = FIG11_FIT_PHI
+        fit = [p for p in phis if lo <= p <= hi]
+        if 2 <= len(fit) < len(phis):
+            slope, err = slope_through_origin(
+                [float(theory.chi(p)) for p in fit], [st[p]["lam"] for p in fit]
+            )
+            print(
+                f"over phi {lo:g}-{hi:g}: {slope / 10:.4f} ± {err / 10:.4f} cm "
+                f"({100 * (slope / 10 / 0.38 - 1):+.1f} % from 0.38 cm)"
+            )
 
 
 def part_line(run: Runner, args) -> None:
