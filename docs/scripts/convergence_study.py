@@ -43,6 +43,14 @@ The candidate sets (each also holds the bead noise fixed in mm):
                 its wedge only as deep as its front, the spike-free deposit):
                 numerics.deposit; a candidate for the 0.5 default deposit
                 (--sets start-wf, --recommended start-wf).
+  start-wfd     start-wf, and the wedge's depth beyond the front held in mm:
+                numerics.wedge_front_depth_mm = 2/3 of 0.4 mm (the paper's grid
+                cell, wedge_front's own margin at 0.4 mm, so start-wf's runs
+                there) at every spacing, where start-wf's margin is one grid
+                cell (2/3 delta);
+  start-wfd0.8  the same with a margin of 0.8 mm (3 paper grid cells);
+  start-wfd0    the same with no margin (0 mm): the wedge fills out to L itself,
+                the limit of start-wf's one grid cell as delta shrinks.
 
 Each sweep rewrites the results.csv of its directory with its own runs:
 to print a table again, rerun the command that made it.
@@ -61,13 +69,17 @@ from pathlib import Path
 import numpy as np
 
 from frictional_fingers import __version__, theory
-from frictional_fingers.analysis import slope_through_origin
+from frictional_fingers.analysis import FIG11_FIT_PHI, slope_through_origin
 from frictional_fingers.sweep import read_results
 
 PAPER_DELTA = 0.4  # mm, the paper's node spacing
 NOISE_MM = "13.3333"  # 50 cells of the paper's grid (2/3 of 0.4 mm)
 START_MM = 1.6  # 4 delta of the paper: the end of the moved stretch at delta = 0.4 mm
 WEDGE_FRONT = "wedge_front"  # the spike-free deposit (numerics.deposit)
+# the paper's grid cell, mm, as Numerics.grid_mm computes it at delta = 0.4 mm (bit for bit)
+PAPER_GRID = 2.0 / 3.0 * PAPER_DELTA
+# wedge_front's margin beyond the front, held in mm (numerics.wedge_front_depth_mm)
+WEDGE_FRONT_DEPTHS = {"start-wfd": PAPER_GRID, "start-wfd0.8": 0.8, "start-wfd0": 0.0}
 
 SETS = {
     "cells": "lengths in nodes/cells (the 0.4 defaults), bead noise fixed in mm",
@@ -79,6 +91,10 @@ SETS = {
     "start-bend": "stretch_start_mm = 1.6, move_mm = 0.04 (delta / 0.4)^2",
     # start with the spike-free deposit, for the 0.5 default deposit
     "start-wf": "stretch_start_mm = 1.6, deposit = wedge_front",
+    # start-wf with the wedge's margin beyond the front fixed in mm instead of a grid cell
+    "start-wfd": "stretch_start_mm = 1.6, deposit = wedge_front, wedge_front_depth_mm = 0.2667",
+    "start-wfd0.8": "stretch_start_mm = 1.6, deposit = wedge_front, wedge_front_depth_mm = 0.8",
+    "start-wfd0": "stretch_start_mm = 1.6, deposit = wedge_front, wedge_front_depth_mm = 0",
 }
 CANDIDATES = ("cells", "start", "start-m7", "start-lnoise")
 RECOMMENDED = "start"  # at delta = 0.4 mm the same runs as start-bend
@@ -99,6 +115,9 @@ def settings(name: str, delta: float) -> list[str]:
         out.append(f"numerics.move_mm={0.1 * PAPER_DELTA * (delta / PAPER_DELTA) ** 2:g}")
     elif name == "start-wf":
         out.append(f"numerics.deposit={WEDGE_FRONT}")
+    elif name in WEDGE_FRONT_DEPTHS:
+        out.append(f"numerics.deposit={WEDGE_FRONT}")
+        out.append(f"numerics.wedge_front_depth_mm={WEDGE_FRONT_DEPTHS[name]!r}")
     elif name != "start":
         raise SystemExit(f"unknown set {name!r} (one of {', '.join(SETS)})")
     return out
@@ -296,6 +315,17 @@ def part_fig11(run: Runner, args) -> None:
             f"slope through the origin {slope / 10:.4f} ± {err / 10:.4f} cm "
             f"({100 * (slope / 10 / 0.38 - 1):+.1f} % from 0.38 cm)"
         )
+        # Fig. 11's fit range (fingers reproduce runs phi = 0.05 ... 0.6 since 0.5)
+        lo, hi = FIG11_FIT_PHI
+        fit = [p for p in phis if lo <= p <= hi]
+        if 2 <= len(fit) < len(phis):
+            slope, err = slope_through_origin(
+                [float(theory.chi(p)) for p in fit], [st[p]["lam"] for p in fit]
+            )
+            print(
+                f"over phi {lo:g}-{hi:g}: {slope / 10:.4f} ± {err / 10:.4f} cm "
+                f"({100 * (slope / 10 / 0.38 - 1):+.1f} % from 0.38 cm)"
+            )
 
 
 def part_line(run: Runner, args) -> None:
@@ -369,7 +399,8 @@ def part_spikes(run: Runner, args) -> None:
                 dirs[f"{name}, δ={delta:g}"] = d
     print(
         "\nspikes at the first wall: share of compact cells deeper than 2.5 x the median "
-        "depth / 99th percentile over the median, mean over the seeds"
+        "depth (± its standard error over the seeds) / 99th percentile over the median, "
+        "mean over the seeds"
     )
     phis = [float(v) for v in args.phi.split(",")]
     print("| runs | " + " | ".join(f"φ = {p:g}" for p in phis) + " |")
@@ -382,8 +413,10 @@ def part_spikes(run: Runner, args) -> None:
             if not got:
                 cells.append("–")
                 continue
-            share, tail = np.mean(np.array(got), axis=0)
-            cells.append(f"{100 * share:.1f} % / {tail:.2f}")
+            got_a = np.array(got)
+            share, tail = np.mean(got_a, axis=0)
+            se = stderr(got_a[:, 0])
+            cells.append(f"{100 * share:.1f} ± {100 * se:.1f} % / {tail:.2f}")
         print(f"| {label} | " + " | ".join(cells) + " |")
 
 
