@@ -205,10 +205,10 @@ def test_wedge_front_limits_the_deposit_depth(k):
     first; "wedge_front" only out to the node's front thickness plus one cell
     (deposits._deposit_in_wedge), passing the rest to its link; "link" puts
     it all into the link, the nearest free cell, so the front grows evenly.
-    The deepest compact cell from the chain at 300 mm^2 (seeds 0-2):
-    wedge 0.80, 0.65, 0.66 L_max; wedge_front 0.53, 0.50, 0.53; link 0.41,
-    0.37, 0.39. The margins asserted, 0.08 L_max, are below the smallest
-    measured gap (0.13)."""
+    The deepest compact cell from the chain at 300 mm^2 (seeds 0-2;
+    frictional-fingers 0.5.0): wedge 0.811, 0.813, 0.649 L_max; wedge_front
+    0.544, 0.496, 0.525; link 0.429, 0.385, 0.412. The margins asserted,
+    0.08 L_max, are below the smallest measured gap (0.11)."""
     depth = {d: _deepest_compact_cell(d, run_seed(0, k)) for d in ("link", "wedge", "wedge_front")}
     assert depth["wedge_front"] < depth["wedge"] - 0.08, depth
     assert depth["link"] < depth["wedge_front"] - 0.08, depth
