@@ -1,6 +1,8 @@
 """Datasets whose chunks are compressed here and written directly: HDF5's own
 filter pipeline (shuffle, gzip) reads them back as they were written."""
 
+import zlib
+
 import h5py
 import numpy as np
 import pytest
@@ -19,7 +21,15 @@ def records(n, seed=0):
     return out
 
 
-def test_a_created_array_reads_back_through_the_filters(tmp_path):
+@pytest.fixture(params=["isal", "zlib"])
+def deflate(request, monkeypatch):
+    """ISA-L, and zlib as where isal is not installed: both write zlib streams."""
+    if request.param == "zlib":
+        monkeypatch.setattr(chunked, "_deflate", zlib.compress)
+    return request.param
+
+
+def test_a_created_array_reads_back_through_the_filters(tmp_path, deflate):
     """2-D float64 with edge chunks, and a compound 1-D array: the same values,
     the shuffle and gzip filters recorded, and the chunks stored filtered."""
     field = np.random.default_rng(1).random((301, 77))
@@ -41,7 +51,7 @@ def test_a_created_array_reads_back_through_the_filters(tmp_path):
 
 
 @pytest.mark.parametrize("cuts", [[0, 256, 512], [0, 100, 700, 701, 1500], [0, 3, 10, 2000]])
-def test_appends_from_any_row_read_back(tmp_path, cuts):
+def test_appends_from_any_row_read_back(tmp_path, cuts, deflate):
     """Appends that start and end inside chunks or on their boundaries, in
     files reopened between them as a run writes them."""
     rows = records(cuts[-1], seed=2)
