@@ -324,10 +324,9 @@ def test_resuming_from_the_previous_checkpoint_equals_an_undisturbed_run(stopped
     drops and finishes the run: its summary (but the timings), series and
     snapshots are those of the undisturbed run, bit for bit; no row of the
     stretch after the previous checkpoint is kept twice. Its tables are those
-    of the run stopped at the previous checkpoint and resumed, byte for byte
-    (the snapshots' cells too: the first snapshot after a resume compares the
-    whole grid, the undisturbed run a window around the pattern, which leaves
-    out air fractions of 1e-17 outside it)."""
+    of the undisturbed run and of the run stopped at the previous checkpoint
+    and resumed, byte for byte: every snapshot compares every cell touched
+    since the one before, wherever it is."""
     out = _damaged_copy(stopped["two"], tmp_path, "counters")
     proc = fingers("resume", out, "--from-previous", "--quiet")
     assert proc.returncode == 0, proc.stderr
@@ -348,12 +347,8 @@ def test_resuming_from_the_previous_checkpoint_equals_an_undisturbed_run(stopped
     assert summary(out) == summary(stopped["whole"])
     got, whole = _tables(out / "run.h5"), _tables(stopped["whole"] / "run.h5")
     assert got.keys() == whole.keys()
-    for name in got.keys() - {"snapshots/index", "snapshots/cells"}:
+    for name in got:
         assert got[name].tobytes() == whole[name].tobytes(), name
-    # where each snapshot's cells start and how many there are may differ
-    for field in ("step", "air_area_mm2", "time_s", "chain_start", "chain_count"):
-        a, b = got["snapshots/index"][field], whole["snapshots/index"][field]
-        assert a.tobytes() == b.tobytes(), field
     assert np.all(np.diff(got["snapshots/index"]["step"]) > 0)
     assert np.all(np.diff(got["series/step"]) > 0)
     one = _tables(stopped["one"] / "run.h5")

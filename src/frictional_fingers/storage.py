@@ -219,38 +219,11 @@ class _Pending:
     compact: np.ndarray
 
 
-def changing_window(sim, xy: np.ndarray) -> tuple[int, int, int, int]:
-    """The rows j0:j1 and columns i0:i1 of the cells whose stored fields can
-    differ from the start's: the bounding box of the chain (node positions
-    ``xy``, mm) and L_max beyond it (air lies inside the chain, beads move at
-    most L_max ahead of a node), or the whole grid once a deposit went to a
-    cell anywhere."""
-    ny, nx = sim.concentration.shape
-    if sim.fallback_deposits > 0:
-        return 0, ny, 0, nx
-    dg = sim.grid_mm
-    pad = sim.config.max_thickness + 3 * dg
-    return (
-        max(int((xy[:, 1].min() - pad) / dg), 0),
-        min(int((xy[:, 1].max() + pad) / dg) + 1, ny),
-        max(int((xy[:, 0].min() - pad) / dg), 0),
-        min(int((xy[:, 0].max() + pad) / dg) + 1, nx),
-    )
-
-
-def _delta(
-    sim,
-    reference: np.ndarray,
-    last: StoredFields,
-    window: tuple[int, int, int, int],
-    chain: tuple[np.ndarray, np.ndarray],
-) -> _Pending:
-    """The snapshot of ``sim`` (its ``chain``: node positions and states)
-    against the fields ``last`` of the one before it (updated in place): the
-    cells in ``window`` whose fields changed
-    (:func:`.kernels.field.stored_changes`)."""
-    j0, j1, i0, i1 = window
-    size = max((j1 - j0) * (i1 - i0), 0)
+def _delta(sim, reference: np.ndarray, last: StoredFields) -> _Pending:
+    """The snapshot of ``sim`` against the fields ``last`` of the one before it
+    (updated in place): the cells whose fields changed, of those the kernels
+    touched since (:func:`.kernels.field.stored_changes`)."""
+    size = sim.concentration.size
     out = (
         np.empty(size, np.uint32),
         np.empty(size, np.float32),
@@ -258,15 +231,9 @@ def _delta(
         np.empty(size, np.uint8),
     )
     n = stored_changes(
-        sim.concentration,
-        sim.air_fraction,
-        reference,
-        np.array(window, np.int64),
-        sim.kernel_state.touched,
-        tuple(last),
-        out,
+        sim.concentration, sim.air_fraction, reference, sim.kernel_state.touched, tuple(last), out
     )
-    xy, state = chain
+    xy, state = sim.chain_nodes()
     return _Pending(
         sim.steps,
         sim.air_area_mm2,
@@ -284,7 +251,6 @@ class RunWriter:
         self.path = Path(path)
         self._reference: np.ndarray | None = None
         self._last: StoredFields | None = None  # the fields of the last snapshot taken
-        self._window = (0, 0, 0, 0)  # its changing_window
 
     @property
     def reference(self) -> np.ndarray:
@@ -297,18 +263,10 @@ class RunWriter:
     def snapshot(self, sim) -> _Pending:
         """A snapshot of ``sim`` now, to be written by the next :meth:`write`:
         its fields where they differ from the snapshot before it."""
-        chain = sim.chain_nodes()
-        window = changing_window(sim, chain[0])
-        if self._last is None:  # resumed: the last snapshot's window is not known
+        if self._last is None:  # resumed: the last snapshot is read from the file
             self._last = open_run(self.path).stored_fields(-1)
-            ny, nx = sim.concentration.shape
-            self._window = (0, ny, 0, nx)
             sim.kernel_state.touched[:] = 1  # every cell compared with it
-        # the cells that can differ now or could in the snapshot before
-        j0, j1, i0, i1 = self._window
-        self._window = window
-        window = (min(j0, window[0]), max(j1, window[1]), min(i0, window[2]), max(i1, window[3]))
-        return _delta(sim, self.reference, self._last, window, chain)
+        return _delta(sim, self.reference, self._last)
 
     def create(self, sim, first_snapshot: bool, schedule: dict[str, float]) -> None:
         """A new run file for ``sim`` with its first snapshots and a checkpoint.

@@ -525,56 +525,37 @@ def bead_mass(conc: np.ndarray, air: np.ndarray, dg: float) -> float:
 
 
 @njit(cache=True)
-def stored_changes(conc, air, reference, window, touched, last, out):
-    """The cells of ``window`` (j0, j1, i0, i1) whose fields as a snapshot
-    stores them changed since the snapshot before.
+def stored_changes(conc, air, reference, touched, last, out):
+    """The cells whose fields as a snapshot stores them changed since the
+    snapshot before, of those in the runs set in ``touched`` (see
+    kernels.state.TOUCH_SHIFT), which are cleared.
 
     A snapshot stores per cell the change of f from ``reference`` (float32; 0
     where float32 air covers the cell wholly, which then holds no beads), the
     air fraction (float32) and whether f >= FULL (uint8). ``last`` holds the
     fields of the snapshot before (change, air, compact: full-grid arrays) and
     is updated in place; ``out`` (cells uint32, change, air, compact) receives
-    the changed cells in row-major order. Returns their count.
-
-    Only the cells of runs set in ``touched`` (see kernels.state.TOUCH_SHIFT)
-    can have changed; a run wholly inside the window is cleared once compared.
+    the changed cells in row-major order. Returns their count. Every array
+    must be C-contiguous (its flat view is written through).
     """
+    f_, a_, r_ = conc.reshape(-1), air.reshape(-1), reference.reshape(-1)
     last_change, last_air, last_compact = last
+    last_change = last_change.reshape(-1)
+    last_air = last_air.reshape(-1)
+    last_compact = last_compact.reshape(-1)
     cells, changes, airs, compacts = out
-    nx = conc.shape[1]
-    j0, j1, i0, i1 = window
     n = 0
-    for j in range(j0, j1):
-        lo, hi = j * nx + i0, j * nx + i1
-        for run in range(lo >> TOUCH_SHIFT, ((hi - 1) >> TOUCH_SHIFT) + 1 if hi > lo else 0):
-            if not touched[run]:
-                continue
-            start = max(run << TOUCH_SHIFT, lo)
-            for flat in range(start, min((run + 1) << TOUCH_SHIFT, hi)):
-                i = flat - j * nx
-                a = np.float32(air[j, i])
-                f = reference[j, i] if a >= 1.0 else conc[j, i]
-                c = np.float32(f - reference[j, i])
-                k = np.uint8(1) if f >= FULL else np.uint8(0)
-                if c != last_change[j, i] or a != last_air[j, i] or k != last_compact[j, i]:
-                    last_change[j, i], last_air[j, i], last_compact[j, i] = c, a, k
-                    cells[n], changes[n], airs[n], compacts[n] = flat, c, a, k
-                    n += 1
-    _clear_compared(touched, nx, window)
+    for run in range(touched.shape[0]):
+        if not touched[run]:
+            continue
+        touched[run] = 0
+        for flat in range(run << TOUCH_SHIFT, min((run + 1) << TOUCH_SHIFT, f_.shape[0])):
+            a = np.float32(a_[flat])
+            f = r_[flat] if a >= 1.0 else f_[flat]
+            c = np.float32(f - r_[flat])
+            k = np.uint8(1) if f >= FULL else np.uint8(0)
+            if c != last_change[flat] or a != last_air[flat] or k != last_compact[flat]:
+                last_change[flat], last_air[flat], last_compact[flat] = c, a, k
+                cells[n], changes[n], airs[n], compacts[n] = flat, c, a, k
+                n += 1
     return n
-
-
-@njit(cache=True)
-def _clear_compared(touched, nx, window):
-    """Clear the runs of ``touched`` that lie wholly inside ``window``: rows
-    j0:j1 as one stretch of flat indices when the window spans the grid's
-    width, else row by row."""
-    j0, j1, i0, i1 = window
-    if j1 <= j0 or i1 <= i0:
-        return
-    whole = i0 == 0 and i1 == nx
-    for j in range(j0, j0 + 1 if whole else j1):
-        lo = j * nx + i0
-        hi = (j1 - 1) * nx + i1 if whole else j * nx + i1
-        for run in range((lo + (1 << TOUCH_SHIFT) - 1) >> TOUCH_SHIFT, hi >> TOUCH_SHIFT):
-            touched[run] = 0
