@@ -14,6 +14,7 @@ import pytest
 
 import processes
 from frictional_fingers import Config, RunFileError, Simulation, __version__, open_run, storage
+from frictional_fingers.kernels.chain import STATE
 from frictional_fingers.kernels.field import FULL
 from frictional_fingers.kernels.state import SERIES
 from frictional_fingers.runner import resume_directory, run_to_directory
@@ -502,6 +503,6 @@ def test_the_chain_read_in_one_walk_is_the_chain(geometry):
     sim = Simulation(small(**{"domain.geometry": geometry, "limits.max_steps": 3000}))
     sim.run()
     xy, state = sim.chain_nodes()
-    ids = sim.node_ids
+    ids = sim.node_ids  # ordered by chain.chain_order, a walk to the head
     np.testing.assert_array_equal(xy, sim.kernel_state.node_float[ids][:, :2])
-    np.testing.assert_array_equal(state, sim.node_state)
+    np.testing.assert_array_equal(state, sim.kernel_state.node_int[ids, STATE])

@@ -23,7 +23,7 @@ from .analysis import sediment_pockets
 from .config import Config
 from .kernels import chain
 from .kernels import state as S
-from .kernels.chain import KEY, STATE, X, Y
+from .kernels.chain import KEY
 from .kernels.field import AIR, bead_mass
 from .kernels.loop import record_row, run
 from .kernels.walls import walls_of_bits
@@ -264,15 +264,15 @@ class Simulation:
     @property
     def chain_xy(self) -> np.ndarray:
         """Node coordinates in chain order, shape (N, 2), mm."""
-        return self._st.node_float[self.node_ids[:, None], [X, Y]]
+        return self.chain_nodes()[0]
 
     @property
     def node_state(self) -> np.ndarray:
         """Per node in chain order: 1 mobile, 2 stagnant."""
-        return self._st.node_int[self.node_ids, STATE]
+        return self.chain_nodes()[1]
 
     def chain_nodes(self) -> tuple[np.ndarray, np.ndarray]:
-        """:attr:`chain_xy` and :attr:`node_state` together (the chain ordered once)."""
+        """:attr:`chain_xy` and :attr:`node_state` together, in one walk along the chain."""
         st = self._st
         head, n = int(st.counters[S.C_HEAD]), int(st.counters[S.C_NODES])
         return chain.chain_nodes(st.node_float, st.node_int, head, n)
