@@ -2,9 +2,8 @@
 
 The datasets are ordinary chunked datasets with HDF5's shuffle and gzip
 (deflate) filters, which every HDF5 reader decodes. Their chunks are
-shuffled and deflated here, by ISA-L (the ``isal`` package, about five
-times faster than zlib, for files a few per cent larger; zlib where it is
-not installed), and
+shuffled and deflated here, by ISA-L (the ``isal`` package, faster than
+zlib; zlib where it is not installed), and
 written with HDF5's direct chunk write, which bypasses HDF5's own, slower
 filter pipeline. A chunk only partly filled by an append goes through that
 pipeline, and is written again whole once the rows after it fill it.

@@ -155,8 +155,6 @@ class Snapshot:
         return self.air_fraction >= 0.5
 
 
-# the compression of the arrays a run file stores (lossless)
-COMPRESSION = chunked.FILTERS
 # a snapshot's records: its chain's nodes, and the cells that changed since the one before
 CHAIN_RECORD = np.dtype([("x", "<f8"), ("y", "<f8"), ("state", "i1")])
 CELL_RECORD = np.dtype([("cell", "<u4"), ("change", "<f4"), ("air", "<f4"), ("compact", "u1")])
@@ -223,16 +221,16 @@ def _delta(sim, reference: np.ndarray, last: StoredFields) -> _Pending:
     """The snapshot of ``sim`` against the fields ``last`` of the one before it
     (updated in place): the cells whose fields changed, of those the kernels
     touched since (:func:`.kernels.field.stored_changes`)."""
-    size = sim.concentration.size
+    touched = sim.kernel_state.touched
+    # at most the cells of the runs set (the last run may reach past the grid)
+    size = min(int(np.count_nonzero(touched)) << S.TOUCH_SHIFT, sim.concentration.size)
     out = (
         np.empty(size, np.uint32),
         np.empty(size, np.float32),
         np.empty(size, np.float32),
         np.empty(size, np.uint8),
     )
-    n = stored_changes(
-        sim.concentration, sim.air_fraction, reference, sim.kernel_state.touched, tuple(last), out
-    )
+    n = stored_changes(sim.concentration, sim.air_fraction, reference, touched, tuple(last), out)
     xy, state = sim.chain_nodes()
     return _Pending(
         sim.steps,
@@ -294,9 +292,7 @@ class RunWriter:
         f.attrs["seed"] = config.seed
         g = f.create_group("series")
         for name in S.SERIES + DERIVED:
-            g.create_dataset(
-                name, shape=(0,), maxshape=(None,), dtype="f8", chunks=(4096,), **COMPRESSION
-            )
+            chunked.create(g, name, np.empty(0), chunks=(4096,), maxshape=(None,))
         f.create_group("snapshots")
         self._reference = sim.concentration.copy()
         chunked.create(f, "reference_concentration", self._reference)
@@ -453,14 +449,8 @@ def _append_snapshots(snaps, pending: list[_Pending]) -> None:
             ("chain", CHAIN_RECORD),
             ("cells", CELL_RECORD),
         ):
-            snaps.create_dataset(
-                name,
-                shape=(0,),
-                maxshape=(None,),
-                dtype=dtype,
-                chunks=(256 if name == "index" else 16384,),
-                **COMPRESSION,
-            )
+            chunk = 256 if name == "index" else 16384
+            chunked.create(snaps, name, np.empty(0, dtype), chunks=(chunk,), maxshape=(None,))
     chains = np.empty(sum(len(p.chain_xy) for p in pending), CHAIN_RECORD)
     cells = np.empty(sum(len(p.cells) for p in pending), CELL_RECORD)
     index = np.empty(len(pending), INDEX_RECORD)
