@@ -677,15 +677,22 @@ def test_a_checkpoint_from_before_a_new_parameter_resumes():
     v1 = {old: copy[new] for old, new in storage.V1_NAMES.items()}
     v1.update({k: v for k, v in copy.items() if k not in storage.V1_NAMES.values()})
     v1.update(prm=v1["prm"][:16], iprm=v1["iprm"][:8], cnt=v1["cnt"][:13], acc=v1["acc"][:4])
-    old = storage.migrate_checkpoint(v1, 1, cfg)
-    a, b = Simulation.from_state(cfg, state), Simulation.from_state(cfg, old)
+    b = _resumed_alike(cfg, state, storage.migrate_checkpoint(v1, 1, cfg))
     assert len(b.kernel_state.params) == S.N_PRM and len(b.kernel_state.switches) == S.N_IPRM
     assert len(b.kernel_state.counters) == S.N_CNT and len(b.kernel_state.totals) == S.N_ACC
     assert b.kernel_state.switches[S.I_MOBILE_HALF] == 3
+
+
+def _resumed_alike(cfg, state, migrated):
+    """The run resumed from ``migrated`` (a checkpoint of ``state`` as an older
+    format held it, brought to the present one), after checking that it goes
+    on 500 steps exactly as the run resumed from ``state``."""
+    a, b = Simulation.from_state(cfg, state), Simulation.from_state(cfg, migrated)
     a.step(500)
     b.step(500)
     np.testing.assert_array_equal(a.chain_xy, b.chain_xy)
     np.testing.assert_array_equal(a.concentration, b.concentration)
+    return b
 
 
 def test_a_checkpoint_from_before_the_wedge_front_depth_resumes():
@@ -702,13 +709,9 @@ def test_a_checkpoint_from_before_the_wedge_front_depth_resumes():
     sim.step(300)
     state, copy = sim.state(), sim.state()
     old = storage.migrate_checkpoint({**copy, "params": copy["params"][:17]}, 2, cfg)
-    a, b = Simulation.from_state(cfg, state), Simulation.from_state(cfg, old)
+    b = _resumed_alike(cfg, state, old)
     assert len(b.kernel_state.params) == S.N_PRM
     assert b.kernel_state.params[S.P_WEDGE_FRONT_DEPTH] == 0.8
-    a.step(500)
-    b.step(500)
-    np.testing.assert_array_equal(a.chain_xy, b.chain_xy)
-    np.testing.assert_array_equal(a.concentration, b.concentration)
 
 
 def tip_over_side_thickness(**overrides):
