@@ -278,13 +278,18 @@ def readme_table(results: dict) -> str:
 
 def write_readme(results: dict, readme: Path = README) -> None:
     """Replace the table between README_MARKERS in ``readme``."""
-    text = readme.read_text()
-    start, end = README_MARKERS
+    write_between(readme, README_MARKERS, readme_table(results))
+
+
+def write_between(path: Path, markers: tuple[str, str], table: str) -> None:
+    """Replace what stands between the two ``markers`` in the file ``path``."""
+    text = path.read_text()
+    start, end = markers
     if start not in text or end not in text:
-        raise SystemExit(f"{readme}: no {start} ... {end} markers")
+        raise SystemExit(f"{path}: no {start} ... {end} markers")
     head, rest = text.split(start, 1)
     _, tail = rest.split(end, 1)
-    readme.write_text(f"{head}{start}\n{readme_table(results)}\n{end}{tail}")
+    path.write_text(f"{head}{start}\n{table}\n{end}{tail}")
 
 
 def main(argv=None) -> int:

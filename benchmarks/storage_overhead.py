@@ -22,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from run_benchmarks import write_between  # benchmarks/, the script's own folder
+
 from frictional_fingers import Config, runner, storage
 
 PARTS = ("create", "snapshot", "write")
@@ -112,15 +114,6 @@ def docs_table(repeats: int) -> str:
     return "\n".join(lines)
 
 
-def write_docs(table: str, docs: Path = DOCS) -> None:
-    """Replace the table between MARKERS in ``docs``."""
-    text = docs.read_text()
-    start, end = MARKERS
-    head, rest = text.split(start, 1)
-    _, tail = rest.split(end, 1)
-    docs.write_text(f"{head}{start}\n{table}\n{end}{tail}")
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--phi", type=float, default=0.3)
@@ -134,7 +127,7 @@ def main():
     timed_run(Config.build(**{"limits.max_steps": 200}))  # compile or load the kernels
     if args.write_docs:
         table = docs_table(args.repeats)
-        write_docs(table)
+        write_between(DOCS, MARKERS, table)
         print(table)
         return
     options = {"width": args.width, "height": args.height, "preset": args.preset}
